@@ -1,0 +1,1 @@
+"""Fitting jaxspread models to RICM contact-area curves."""

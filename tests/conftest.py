@@ -1,0 +1,6 @@
+"""Test configuration: every simulator test runs in float64 (set here, not at import)."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_rank_promotion", "raise")

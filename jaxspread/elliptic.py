@@ -13,9 +13,69 @@ Two numerical details matter (DESIGN.md §6):
   avoids cancellation once a_n ≈ b_n.
 """
 
+from fractions import Fraction
+from math import factorial, pi
+
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 _AGM_ITERATIONS = 10  # quadratic convergence: 7 suffice for m1 ≥ 1e-12 in float64
+SMALL_M = 0.15  # below: power series in m (26 terms reach 1e-16 at m = 0.15)
+SERIES_TERMS = 26
+
+
+def moment_series(n, k, terms=SERIES_TERMS):
+    """Taylor coefficients in m of L_{n,k}(m) = ∫₀^{π/2} cos^{2k}θ (1 − m sin²θ)^(−n/2) dθ.
+
+    Binomial series of the integrand times Wallis integrals, in exact rational arithmetic.
+    """
+    coeffs = []
+    for j in range(terms):
+        binom = Fraction(1)
+        for i in range(j):
+            binom *= Fraction(n, 2) + i
+        binom /= factorial(j)
+        wallis = Fraction(
+            factorial(2 * k) * factorial(2 * j),
+            2 * 4 ** (k + j) * factorial(k) * factorial(j) * factorial(k + j),
+        )
+        coeffs.append(float(binom * wallis) * pi)
+    return np.array(coeffs)
+
+
+def horner(coeffs, x):
+    """Polynomial Σ c_j x^j by Horner's rule."""
+    out = jnp.zeros_like(x) + coeffs[-1]
+    for c in coeffs[-2::-1]:
+        out = out * x + c
+    return out
+
+
+_B_SERIES = moment_series(1, 1)  # (E − m1 K)/m
+_D_SERIES = moment_series(3, 1)  # (K − E)/m
+
+
+@jax.custom_jvp
+def _ellipke(m, m1):
+    return _agm(m, m1)
+
+
+@_ellipke.defjvp
+def _ellipke_jvp(primals, tangents):
+    # Closed-form derivatives dK/dm = (E − m1 K)/(2 m m1), dE/dm = (E − K)/(2m), with the
+    # quotients by m taken from their series near m = 0; differentiating through the AGM
+    # instead loses digits near m = 1 (dE/dm cancels there). The tangent of the one
+    # underlying variable is (dm − dm1)/2, exact whenever m + m1 = 1 holds to first order.
+    m, m1 = primals
+    dm, dm1 = tangents
+    k, e = _agm(m, m1)
+    small = m < SMALL_M
+    mc = jnp.where(small, 0.5, m)
+    b = jnp.where(small, horner(_B_SERIES, jnp.where(small, m, 0.0)), (e - m1 * k) / mc)
+    d = jnp.where(small, horner(_D_SERIES, jnp.where(small, m, 0.0)), (k - e) / mc)
+    t = 0.5 * (dm - dm1)
+    return (k, e), (0.5 * b / m1 * t, -0.5 * d * t)
 
 
 def ellipke(m, m1=None):
@@ -31,6 +91,11 @@ def ellipke(m, m1=None):
     m = jnp.asarray(m)
     if m1 is None:
         m1 = 1.0 - m
+    m, m1 = jnp.broadcast_arrays(m, jnp.asarray(m1, dtype=m.dtype))
+    return _ellipke(m, m1)
+
+
+def _agm(m, m1):
     a = jnp.ones_like(m)
     b = jnp.sqrt(m1)
     c2 = m  # c_0²

@@ -189,6 +189,13 @@ def _integrate(seg: Segment, r, z, integrand):
     return jnp.sum(seg.integration_weights * vals)
 
 
+def surface_integral(seg: Segment, r, z, values):
+    """∫ g dS over the surface of revolution, for even-parity nodal data g (length² × g)."""
+    m = seg.integration_points
+    rr, dr, dz = m.odd @ r, m.d_odd @ r, m.d_even @ z
+    return jnp.sum(seg.integration_weights * 2 * jnp.pi * rr * jnp.sqrt(dr**2 + dz**2) * (m.even @ values))
+
+
 def surface_area(seg: Segment, r, z):
     """Area ∫ 2πr ds of the surface of revolution swept by the segment (length²)."""
     return _integrate(seg, r, z, lambda rr, zz, dr, dz: 2 * jnp.pi * rr * jnp.sqrt(dr**2 + dz**2))

@@ -26,16 +26,14 @@ Kernels (velocity at the target = (1/8π) ∫ kernel · density ds over the meri
 """
 
 from fractions import Fraction
-from math import comb, factorial, pi
+from math import comb, factorial
 
 import jax.numpy as jnp
 import numpy as np
 
-from .elliptic import ellipke
+from .elliptic import SMALL_M, ellipke, horner, moment_series
 
 _ORDERS = ((1, 0), (1, 1), (3, 0), (3, 1), (3, 2), (5, 0), (5, 1), (5, 2), (5, 3))
-_SMALL_M = 0.15  # below: power series in m (26 terms reach 1e-16 at m = 0.15)
-_SERIES_TERMS = 26
 _LOG_DEGREE = 6  # degree of the Taylor polynomial of the log coefficient in m1
 
 
@@ -44,19 +42,6 @@ def _pochhammer(x, j):
     for i in range(j):
         out *= x + i
     return out
-
-
-def _series_coefficients(n, k, terms):
-    """Coefficients of L_{n,k}(m) = Σ_j c_j m^j (binomial series times Wallis integrals)."""
-    coeffs = []
-    for j in range(terms):
-        binom = _pochhammer(Fraction(n, 2), j) / factorial(j)
-        wallis = Fraction(
-            factorial(2 * k) * factorial(2 * j),
-            2 * 4 ** (k + j) * factorial(k) * factorial(j) * factorial(k + j),
-        )
-        coeffs.append(float(binom * wallis) * pi)
-    return np.array(coeffs)
 
 
 def _log_coefficients(n, k, degree):
@@ -124,15 +109,8 @@ def _log_coefficients(n, k, degree):
     return np.array([float(c) for c in total[shift : shift + degree + 1]])
 
 
-_SERIES = np.stack([_series_coefficients(n, k, _SERIES_TERMS) for n, k in _ORDERS])
+_SERIES = np.stack([moment_series(n, k) for n, k in _ORDERS])
 _LOG = np.stack([_log_coefficients(n, k, _LOG_DEGREE) for n, k in _ORDERS])
-
-
-def _horner(coeffs, x):
-    out = jnp.zeros_like(x) + coeffs[-1]
-    for c in coeffs[-2::-1]:
-        out = out * x + c
-    return out
 
 
 def moments(m, m1):
@@ -140,7 +118,7 @@ def moments(m, m1):
 
     `m1 = 1 − m` must be supplied by the caller from the separation (no cancellation).
     """
-    small = m < _SMALL_M
+    small = m < SMALL_M
     mc = jnp.where(small, 0.5, m)
     m1c = jnp.where(small, 0.5, m1)
     K, E = ellipke(mc, m1c)
@@ -160,13 +138,13 @@ def moments(m, m1):
     )
     ms = jnp.where(small, m, 0.0)
     return tuple(
-        jnp.where(small, _horner(_SERIES[i], ms), closed[i]) for i in range(len(_ORDERS))
+        jnp.where(small, horner(_SERIES[i], ms), closed[i]) for i in range(len(_ORDERS))
     )
 
 
 def log_moments(m1):
     """Taylor polynomials (in m1) of the coefficients of ln m1 in each L_{n,k}."""
-    return tuple(_horner(_LOG[i], m1) for i in range(len(_ORDERS)))
+    return tuple(horner(_LOG[i], m1) for i in range(len(_ORDERS)))
 
 
 def separation(r0, z0, r, z):

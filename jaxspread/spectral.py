@@ -63,6 +63,7 @@ class TrigBasis:
         else:
             k = np.asarray(self.odd_k(), dtype=float)
             sine = self.odd_is_sine()
+        k = k.reshape((1,) * (theta.ndim - 1) + (-1,))
         arg = k * theta
         # d^j/dθ^j of cos and sin cycle with period 4.
         phase = deriv % 4 + (1 if sine else 0) * 3
@@ -126,7 +127,7 @@ class AxisBasis(TrigBasis):
 
     def weighted_antiderivative_from_axis(self, theta, xp=np):
         theta = xp.asarray(theta)[..., None]
-        k = np.asarray(self.even_k(), dtype=float)
+        k = np.asarray(self.even_k(), dtype=float).reshape((1,) * (theta.ndim - 1) + (-1,))
 
         def prim(t):  # ∫ cos(kθ) sin θ dθ = −½[cos((k+1)θ)/(k+1) − cos((k−1)θ)/(k−1)]
             return -0.5 * (xp.cos((k + 1) * t) / (k + 1) - xp.cos((k - 1) * t) / (k - 1))
@@ -168,9 +169,9 @@ class PolesBasis(TrigBasis):
 
     def weighted_antiderivative_from_axis(self, theta, xp=np):
         theta = xp.asarray(theta)[..., None]
-        k = np.asarray(self.even_k(), dtype=float)
+        k = np.asarray(self.even_k(), dtype=float).reshape((1,) * (theta.ndim - 1) + (-1,))
         safe_k = np.where(k == 0, 1.0, k)
-        return xp.where(k == 0, theta - self.theta_axis, xp.sin(k * theta) / safe_k)
+        return xp.where(k == 0, (theta - self.theta_axis) * np.ones_like(k), xp.sin(k * theta) / safe_k)
 
     def oversampled(self):
         return PolesBasis(2 * self.n)

@@ -150,10 +150,13 @@ class Operators(eqx.Module):
       (rows [r-rows; z-rows] of the P collocation points, columns [f_r; f_z] of the nodes).
     - `double`: (2P, 2P) matrix of (1/8π)∫ [u − u(x0)]·T·n dS acting on the global
       velocity [u_r; u_z] at the collocation points (velocity is continuous across segments).
+    - `rigid`: (3, P) double layers (1/8π)∫ T·n dS of the constant fields at each point:
+      the (rr, rz = zr, zz) components, −1/2, 0, −1/2 at smooth points.
     """
 
     single: list
     double: jax.Array
+    rigid: jax.Array
 
 
 def operators(boundary: Boundary, positions) -> Operators:
@@ -210,7 +213,7 @@ def operators(boundary: Boundary, positions) -> Operators:
     double = double.at[idx, P + idx].add(-u0_int[1])
     double = double.at[P + idx, idx].add(-u0_int[1])
     double = double.at[P + idx, P + idx].add(-u0_int[2])
-    return Operators(single, double)
+    return Operators(single, double, u0_int)
 
 
 def _bcast(fr, axis):

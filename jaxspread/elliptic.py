@@ -8,9 +8,9 @@ m ∈ [0, 1 − 1e-12]).
 Two numerical details matter (DESIGN.md §6):
 - the complementary parameter m1 = 1 − m can be passed separately, so that callers who know
   it from a separation distance (the ring kernels do) do not lose digits forming 1 − m;
-- the AGM's c-sequence is started from c0² = m and continued by c_{n+1} = c_n²/(4a_{n+1})
-  (no square root of m and no difference a − b), which keeps dE/dm finite at m = 0 and
-  avoids cancellation once a_n ≈ b_n.
+- derivatives are not taken through the AGM (where dE/dm cancels near m = 1) but from the
+  closed forms dK/dm = (E − m1 K)/(2m m1), dE/dm = (E − K)/(2m), with the quotients by m
+  from their power series near m = 0 (finite at m = 0).
 """
 
 from fractions import Fraction
@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-_AGM_ITERATIONS = 10  # quadratic convergence: 7 suffice for m1 ≥ 1e-12 in float64
-SMALL_M = 0.15  # below: power series in m (26 terms reach 1e-16 at m = 0.15)
-SERIES_TERMS = 26
+_AGM_ITERATIONS = 8  # quadratic convergence: 8 reach 1e-15 for m1 ≥ 1e-16 in float64
+SMALL_M = 0.15  # below: power series in m (22 terms reach 1e-16 at m = 0.15)
+SERIES_TERMS = 22
 
 
 def moment_series(n, k, terms=SERIES_TERMS):
@@ -96,19 +96,16 @@ def ellipke(m, m1=None):
 
 
 def _agm(m, m1):
+    # c_{n+1} = (a_n − b_n)/2 loses relative digits once a_n ≈ b_n, but then 2^n c_n² is
+    # far below rounding of the sum; derivatives come from the closed forms (custom JVP).
     a = jnp.ones_like(m)
     b = jnp.sqrt(m1)
-    c2 = m  # c_0²
-    weighted = 0.5 * c2  # Σ 2^(n−1) c_n²
+    weighted = 0.5 * m  # Σ 2^(n−1) c_n², c_0² = m
     power = 0.5
     for _ in range(_AGM_ITERATIONS):
-        a_next = 0.5 * (a + b)
-        b = jnp.sqrt(a * b)
-        c = c2 / (4.0 * a_next)
-        c2 = c * c
-        a = a_next
+        a, b, c = 0.5 * (a + b), jnp.sqrt(a * b), 0.5 * (a - b)
         power = 2.0 * power
-        weighted = weighted + power * c2
+        weighted = weighted + power * c * c
     k = 0.5 * jnp.pi / a
     return k, k * (1.0 - weighted)
 

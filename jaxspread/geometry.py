@@ -153,18 +153,36 @@ def arc_length(seg: Segment, r, z, theta=None):
     return seg.basis.direction * (anti @ c)
 
 
-def redistribute(seg: Segment, r, z, newton_steps=8):
+def coefficients(seg: Segment, r, z):
+    """Series coefficients (c_r, c_z) of the segment's curve: r = modes_odd @ c_r, etc."""
+    b = seg.basis
+    return b.coefficients("odd") @ r, b.coefficients("even") @ z
+
+
+def evaluate(seg: Segment, coeffs, theta, deriv=0):
+    """Curve point (or its θ-derivative) at arbitrary parameters θ (jax arrays allowed)."""
+    b = seg.basis
+    c_r, c_z = coeffs
+    return b.modes(theta, "odd", deriv, xp=jnp) @ c_r, b.modes(theta, "even", deriv, xp=jnp) @ c_z
+
+
+def redistribute(seg: Segment, r, z, end_theta=None, newton_steps=8):
     """Move the nodes along the current curve to the basis's fixed arc-length grading.
 
     Node j goes to arc length L·G(θ_j) (G = cos θ for `AxisBasis`: Chebyshev clustering at
-    the contact line; G = θ/π for `PolesBasis`: uniform). The parameter θ*_j of that arc
-    length on the current curve is found by a fixed number of Newton steps on the spectral
-    arc-length function, and the curve's own series is evaluated there, so the shape is
-    unchanged to spectral accuracy and the map is smooth (differentiable) in r, z.
+    the contact line; G = θ/π for `PolesBasis`: uniform), where L is the arc length from the
+    axis node to the parameter `end_theta` (default: the last node, so the curve keeps its
+    ends). A smaller segment [axis, end_theta] of the current curve is how a contact line
+    that advanced along the curve is re-anchored. The parameter of each target arc length is
+    found by a fixed number of Newton steps on the spectral arc-length function and the curve's
+    own series is evaluated there: the shape is unchanged to spectral accuracy and the map is
+    smooth (differentiable) in r, z and `end_theta`.
     """
     b, fine = seg.basis, seg.fine
     c_speed = _speed_coefficients(seg, r, z)
-    total = arc_length(seg, r, z, np.array([b.theta[-1]]))[0]
+    end = b.theta[-1] if end_theta is None else end_theta
+    end = jnp.reshape(jnp.asarray(end, dtype=float), (1,))
+    total = (b.direction * (fine.weighted_antiderivative_from_axis(end, xp=jnp) @ c_speed))[0]
     target = total * b.grading(b.theta[1:-1])
 
     def body(_, th):
@@ -172,11 +190,13 @@ def redistribute(seg: Segment, r, z, newton_steps=8):
         ds = b.direction * b.speed_weight(th, xp=jnp) * (fine.modes(th, "even", xp=jnp) @ c_speed)
         return th - (s - target) / ds
 
-    # End nodes stay exactly where they are (axis; contact line or bottom pole).
-    inner = jax.lax.fori_loop(0, newton_steps, body, jnp.asarray(b.theta[1:-1]))
-    theta = jnp.concatenate([b.theta[:1], inner, b.theta[-1:]])
-    r_new = b.modes(theta, "odd", xp=jnp) @ (b.coefficients("odd") @ r)
-    z_new = b.modes(theta, "even", xp=jnp) @ (b.coefficients("even") @ z)
+    # Start from where the node would sit on the current parametrization.
+    start = jnp.asarray(b.theta[1:-1])
+    if end_theta is not None:
+        start = b.theta[0] + (start - b.theta[0]) * (end[0] - b.theta[0]) / (b.theta[-1] - b.theta[0])
+    inner = jax.lax.fori_loop(0, newton_steps, body, start)
+    theta = jnp.concatenate([jnp.asarray(b.theta[:1]), inner, end])
+    r_new, z_new = evaluate(seg, coefficients(seg, r, z), theta)
     for j in b.axis_nodes:
         r_new = r_new.at[j].set(0.0)
     return r_new, z_new

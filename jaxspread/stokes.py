@@ -159,6 +159,10 @@ class Operators(eqx.Module):
     rigid: jax.Array
 
 
+_ODD = (0, 2, 4, 6)  # M_rr, M_zr, Q_rr, Q_zr act on odd (radial) densities
+_EVEN = (1, 3, 5, 7)  # M_rz, M_zz, Q_rz, Q_zz act on even (axial) densities
+
+
 def operators(boundary: Boundary, positions) -> Operators:
     """Assemble the single- and double-layer operators for nodal `positions` [(r, z), ...]."""
     P = boundary.n_points
@@ -170,59 +174,50 @@ def operators(boundary: Boundary, positions) -> Operators:
 
     single = []
     double = jnp.zeros((2 * P, 2 * P))
-    u0_int = jnp.zeros((3, P))  # ∫R_r, ∫Q_rz, ∫Q_zz over the whole contour, per point
+    rigid = jnp.zeros((3, P))  # ∫R_r, ∫Q_rz, ∫Q_zz over the whole contour, per point
     for (r, z), seg, q, pts in zip(positions, boundary.segments, boundary.quad, boundary.node_points):
+        n1 = seg.n + 1
         fr = geo.frame(seg, q.mats, r, z)
         wj = q.weights * fr.jac
-        kern, _ = _kernels(r0[:, None], z0[:, None], _bcast(fr, None))
-        kern = [c * wj[None, :] for c in _flatten(kern)]
-        # Log subtraction on the elements next to each collocation point.
+        kern, _ = _kernels(r0[:, None], z0[:, None], _row(fr))
+        kern = jnp.stack(_flatten(kern)) * wj[None, None, :]  # (9, P, Q)
+        # Log subtraction on the panels next to each collocation point ...
         pp, pg = q.pair_point, q.pair_gauss
-        frg = geo.Frame(*(getattr(fr, f)[pg] for f in ("r", "z", "nr", "nz", "jac")))
-        klog = _flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frg))
-        corr = -q.pair_logt * wj[pg]
-        kern = [c.at[pp[:, None], pg].add(kl * corr) for c, kl in zip(kern, klog)]
-        # Analytic (log-weighted) integral of the subtracted part.
+        frg = geo.Frame(*(getattr(fr, f)[pg] for f in _FIELDS))
+        klog = jnp.stack(_flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frg)))
+        kern = kern.at[:, pp[:, None], pg].add(klog * (-q.pair_logt * wj[pg])[None])
+        # ... and the log-weighted Gauss integral of what was subtracted.
         frl = geo.frame(seg, q.log_mats, r, z)
-        frl = geo.Frame(*(getattr(frl, f).reshape(len(pp), q.quad_log) for f in ("r", "z", "nr", "nz", "jac")))
-        kadd = [c * q.log_weights * frl.jac for c in _flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frl))]
+        frl = geo.Frame(*(getattr(frl, f).reshape(len(pp), q.quad_log) for f in _FIELDS))
+        kadd = jnp.stack(_flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frl)))
+        kadd = kadd * (q.log_weights * frl.jac)[None]  # (9, pairs, Qlog)
 
-        odd, even = q.mats.odd, q.mats.even
-        lodd = q.log_mats.odd.reshape(len(pp), q.quad_log, -1)
-        leven = q.log_mats.even.reshape(len(pp), q.quad_log, -1)
+        def blocks(comps, interp, log_interp):
+            out = (kern[comps,].reshape(len(comps) * P, -1) @ interp).reshape(len(comps), P, n1)
+            extra = jnp.einsum("ckl,klj->ckj", kadd[comps,], log_interp.reshape(len(pp), q.quad_log, n1))
+            return out.at[:, pp].add(extra)
 
-        def block(c, interp, log_interp):
-            out = kern[c] @ interp
-            return out.at[pp].add(jnp.einsum("kl,klj->kj", kadd[c], log_interp))
-
-        m_rr, m_rz, m_zr, m_zz = (block(0, odd, lodd), block(1, even, leven), block(2, odd, lodd), block(3, even, leven))
-        single.append(jnp.block([[m_rr, m_rz], [m_zr, m_zz]]))
-        q_rr, q_rz, q_zr, q_zz = (block(4, odd, lodd), block(5, even, leven), block(6, odd, lodd), block(7, even, leven))
-        n1 = seg.n + 1
-        cols_r = jnp.asarray(pts)
-        cols_z = P + cols_r
-        for rows_off, (br, bz) in ((0, (q_rr, q_rz)), (P, (q_zr, q_zz))):
-            double = double.at[rows_off : rows_off + P, cols_r].add(br)
-            double = double.at[rows_off : rows_off + P, cols_z].add(bz)
-        del n1
+        odd = blocks(_ODD, q.mats.odd, q.log_mats.odd)
+        even = blocks(_EVEN, q.mats.even, q.log_mats.even)
+        single.append(jnp.block([[odd[0], even[0]], [odd[1], even[1]]]))
+        cols = np.concatenate([pts, P + pts])
+        double = double.at[:, cols].add(jnp.block([[odd[2], even[2]], [odd[3], even[3]]]))
         # Integrals of the constant fields for the rigid-body subtraction.
-        for i, c in enumerate((8, 5, 7)):
-            u0_int = u0_int.at[i].add(kern[c].sum(axis=1).at[pp].add(kadd[c].sum(axis=1)))
+        const = kern[(8, 5, 7),].sum(axis=2).at[:, pp].add(kadd[(8, 5, 7),].sum(axis=2))
+        rigid = rigid + const
     idx = jnp.arange(P)
-    double = double.at[idx, idx].add(-u0_int[0])
-    double = double.at[idx, P + idx].add(-u0_int[1])
-    double = double.at[P + idx, idx].add(-u0_int[1])
-    double = double.at[P + idx, P + idx].add(-u0_int[2])
-    return Operators(single, double, u0_int)
+    double = double.at[idx, idx].add(-rigid[0])
+    double = double.at[idx, P + idx].add(-rigid[1])
+    double = double.at[P + idx, idx].add(-rigid[1])
+    double = double.at[P + idx, P + idx].add(-rigid[2])
+    return Operators(single, double, rigid)
 
 
-def _bcast(fr, axis):
-    return geo.Frame(*(getattr(fr, f)[None, :] for f in ("r", "z", "nr", "nz", "jac")))
+_FIELDS = ("r", "z", "nr", "nz", "jac")
 
 
-def _axis_free(boundary, vec_points):
-    """Drop the r-components of axis points from a [r-block; z-block] point index list."""
-    return boundary.point_cols(vec_points)
+def _row(fr):
+    return geo.Frame(*(getattr(fr, f)[None, :] for f in _FIELDS))
 
 
 class DropBoundary(Boundary):

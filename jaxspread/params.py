@@ -41,6 +41,8 @@ class Params(eqx.Module):
       reference's N = 0 table value; `laws.protrusion_fraction(lower_reference_area=...)`).
     - `contact_radius0`: initial contact radius of the resting sphere (µm), 0.1276 (the reference's
       start, A_c = 0.0511 µm²).
+    - `site_shift`: lateral shift of the discrete ligand rings as a fraction of their spacing,
+      in [0, 1): 0. The paper averages discrete runs over such shifts (a `vmap` over this field).
     """
 
     d0: float = 8.5
@@ -58,6 +60,7 @@ class Params(eqx.Module):
     A_trans_dA: float = 120.0
     A_trans_ref: float = 98.1575
     contact_radius0: float = 0.1276
+    site_shift: float = 0.0
 
     @property
     def cell_area0(self):
@@ -101,6 +104,7 @@ _RANGES = {
     "A_trans_dA": (20.0, False, math.inf, "µm²"),
     "A_trans_ref": (0.0, False, math.inf, "µm²"),
     "contact_radius0": (0.0, False, math.inf, "µm"),
+    "site_shift": (0.0, True, 1.0, "(fraction of the site spacing)"),
 }
 
 

@@ -94,11 +94,21 @@ class TrigBasis:
 
 
 class AxisBasis(TrigBasis):
-    """Segment from the axis (node 0) to a free end (node n), Chebyshev in arc length."""
+    """Segment from the axis (node 0) to a free end (node n), Chebyshev in arc length.
 
-    def __init__(self, n):
+    Node j sits at arc-length fraction G(θ_j) = F(cos θ_j) from the axis, with
+    F(x) = tan(γx)/tan(γ) (F(x) = x for γ = 0: Chebyshev–Lobatto points). Any odd, smooth F
+    keeps the representation spectral; `stretch` γ ∈ [0, π/2) widens the finest spacing at the
+    free end by F'(1) = 2γ/sin 2γ (2.2 for γ = 1), which relaxes the explicit time-step limit
+    there, at the price of denser nodes near the axis (F'(0) = γ/tan γ).
+    """
+
+    def __init__(self, n, stretch=0.0):
         if n < 4:
             raise ValueError(f"AxisBasis needs n >= 4 intervals, got {n}")
+        if not 0.0 <= stretch < 1.5:
+            raise ValueError(f"AxisBasis stretch must lie in [0, 1.5), got {stretch}")
+        self.stretch = float(stretch)
         self.n = int(n)
         self.theta = 0.5 * np.pi * (1.0 - np.arange(n + 1) / n)
         self.axis_nodes = (0,)
@@ -115,7 +125,9 @@ class AxisBasis(TrigBasis):
         return False
 
     def grading(self, theta):
-        return np.cos(theta)
+        x = np.cos(theta)
+        g = self.stretch
+        return x if g == 0.0 else np.tan(g * x) / np.tan(g)
 
     # The contact-line end is degenerate: s = L cos θ makes dx/dθ vanish there, so the
     # speed is |dx/dθ| = sin θ · q(θ) with q smooth (the node's normal and curvature come
@@ -135,7 +147,7 @@ class AxisBasis(TrigBasis):
         return prim(theta) - prim(self.theta_axis)
 
     def oversampled(self):
-        return AxisBasis(2 * self.n)
+        return AxisBasis(2 * self.n, self.stretch)
 
 
 class PolesBasis(TrigBasis):

@@ -180,7 +180,9 @@ def operators(boundary: Boundary, positions) -> Operators:
         fr = geo.frame(seg, q.mats, r, z)
         wj = q.weights * fr.jac
         kern, _ = _kernels(r0[:, None], z0[:, None], _row(fr))
-        kern = jnp.stack(_flatten(kern)) * wj[None, None, :]  # (9, P, Q)
+        # The barrier materializes the kernel table once: without it XLA fuses the (costly)
+        # elementwise kernel evaluation into each of its consumers and recomputes it.
+        kern = jax.lax.optimization_barrier(jnp.stack(_flatten(kern)) * wj[None, None, :])  # (9, P, Q)
         # Log subtraction on the panels next to each collocation point ...
         pp, pg = q.pair_point, q.pair_gauss
         frg = geo.Frame(*(getattr(fr, f)[pg] for f in _FIELDS))
@@ -232,12 +234,13 @@ class SubstrateBoundary(Boundary):
     """A cell on the substrate: free surface (pole → contact line) plus the contact disk.
 
     Points 0…n are the free-surface nodes (n: the contact line); points n+1…n+m are the
-    disk nodes from its centre outward (disk node m is the contact line, point n).
+    disk nodes from its centre outward (disk node m is the contact line, point n). `stretch`
+    sets the node grading of both segments (`spectral.AxisBasis`).
     """
 
-    def __init__(self, n_free, n_disk, quad=8, quad_log=8):
-        free = geo.Segment(AxisBasis(n_free), -1.0)
-        disk = geo.Segment(AxisBasis(n_disk), +1.0)
+    def __init__(self, n_free, n_disk, quad=8, quad_log=8, stretch=0.0):
+        free = geo.Segment(AxisBasis(n_free, stretch), -1.0)
+        disk = geo.Segment(AxisBasis(n_disk, stretch), +1.0)
         disk_points = np.concatenate([n_free + 1 + np.arange(n_disk), [n_free]])
         super().__init__([free, disk], [np.arange(n_free + 1), disk_points], (0, n_free + 1), quad, quad_log)
         self.disk_grading = disk.basis.grading(disk.basis.theta)
@@ -280,7 +283,7 @@ def solve_mixed(boundary: SubstrateBoundary, r, z, traction, mu, disk_velocity=N
     n = boundary.segments[0].n
     P = boundary.n_points
     rd, zd = boundary.disk_nodes(r[-1])
-    ops = operators(boundary, [(r, z), (rd, zd)])
+    ops = jax.lax.optimization_barrier(operators(boundary, [(r, z), (rd, zd)]))
     scale = jnp.sqrt(jnp.sum(r * r) / r.shape[0])  # a length, for conditioning
     rows = boundary.rows
     u_cols = boundary.point_cols(np.arange(n))  # free points except the contact line

@@ -1,0 +1,7 @@
+"""`python -m jaxspread`: the same command line as the `jaxspread` console script."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

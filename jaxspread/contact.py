@@ -1,0 +1,176 @@
+"""Contact rules: where the contact line sits after the free surface has been advected.
+
+Both rules look at the advected free surface near the contact line, on a fine grid of the
+curve's own spectral parameter θ (θ = 0 at the contact line, increasing toward the pole), and
+return the parameter θ_c of the new contact line on that curve and the new contact radius R_c.
+The free surface is then re-anchored (`geometry.redistribute(end_theta=θ_c)`) and its last
+node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decreases.
+
+- `ContinuumContact` (Brownian and protrusive zippers): the free surface that was advected
+  to z ≤ 0 joins the contact region (paper, Methods). The new contact line is the first
+  crossing of the curve with z = 0 outward from the old one, found on the spectral curve
+  (grid bracket, then Newton; the final Newton step carries the derivative by the implicit
+  function rule). This is already continuous in the shape (no jumps, no node quantization),
+  so it needs no sigmoid; its only non-smoothness is the onset max(0, ·) of the advance.
+- `DiscreteContact` (discrete adhesion sites, Eq 12): rings of ligand at radii
+  r_k = (k + shift)·ρ^(−1/2). A site bonds when the free membrane passing over it is within
+  d_thresh (Eq 12) of it; bonds are soft, b_k = σ((d_thresh − h_k)/w), kept as a running
+  maximum B_k (no compounding over steps, DESIGN.md §3), and the contact radius is the soft
+  outermost bound ring R_c = R_c0 + Σ_k Δr_k·(1 − Π_{j≥k}(1 − B_j)). The membrane between the
+  old contact line and the new bond is zipped down (re-anchoring).
+
+  The "distance" h_k is the height of the membrane above the site. The contact point itself
+  does not count as advancing membrane: otherwise a site closer than d_thresh to the contact
+  line (site spacing below d_thresh, ρ_l ≳ 5700 µm⁻² at rest) would bond in every step, and
+  spreading would advance one site per time step, i.e. depend on Δt.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import geometry as geo
+
+_GRID = 256  # fine samples of the near-contact part of the curve
+_REACH = 0.25  # fraction of the θ-range (contact line → pole) searched
+
+
+def _near_contact_grid(seg: geo.Segment):
+    theta_end = seg.basis.theta[0]  # the pole: π/2 for AxisBasis
+    return np.linspace(0.0, _REACH * theta_end, _GRID)
+
+
+def _deflated_height(seg, coeffs, theta, length):
+    """z/(L(1 − cos θ)): the sine of the chord angle seen from the contact line (~θ-independent).
+
+    Dividing out the trivial zero of z at the contact line (z ∝ θ² there) leaves a smooth
+    function whose sign says whether the surface is above (+) or below (−) the substrate. With
+    z = Σ a_k cos 2kθ and z(0) = Σ a_k = 0 it is −Σ a_k (sin kθ / sin(θ/2))²/L, evaluated
+    without cancellation (and equal to −Σ 4k² a_k/L at θ = 0).
+    """
+    k = np.asarray(seg.basis.even_k(), dtype=float) / 2.0
+    theta = jnp.asarray(theta)[..., None]
+    half = jnp.sin(0.5 * theta)
+    at_zero = half == 0.0
+    ratio = jnp.where(at_zero, 2.0 * k, jnp.sin(k * theta) / jnp.where(at_zero, 1.0, half))
+    return -(ratio**2 @ coeffs[1]) / length
+
+
+def _refine_root(f, lo, hi, steps=30):
+    """Root of a scalar function with f(lo) < 0 ≤ f(hi): bisection, then one Newton step."""
+
+    def body(_, bracket):
+        a, b = bracket
+        mid = 0.5 * (a + b)
+        neg = f(mid) < 0
+        return jnp.where(neg, mid, a), jnp.where(neg, b, mid)
+
+    a, b = jax.lax.fori_loop(0, steps, body, (lo, hi))
+    x = jax.lax.stop_gradient(0.5 * (a + b))
+    # Implicit-function derivative: x* = x − f(x)/f'(x) with x held fixed.
+    slope = jax.grad(f)(x)
+    return x - f(x) / jnp.where(jnp.abs(slope) > 1e-300, slope, 1.0)
+
+
+class ContinuumContact(eqx.Module):
+    """Irreversible contact where the advected surface crossed the substrate (continuum models)."""
+
+    def init(self, params, contact_radius):
+        return ()
+
+    def update(self, seg, r, z, memory, params, tension, cell_area):
+        """New contact-line parameter θ_c on the advected curve, R_c, and rule memory."""
+        coeffs = geo.coefficients(seg, r, z)
+        theta = jnp.asarray(_near_contact_grid(seg))
+        length = geo.arc_length(seg, r, z)[-1]
+        g = jax.lax.stop_gradient(_deflated_height(seg, coeffs, theta, length))
+        dipped = g[0] < 0.0
+        first = jnp.argmax(g >= 0.0)  # first grid point back above the substrate
+        lo = theta[jnp.maximum(first - 1, 0)]
+        hi = jnp.where(first > 0, theta[first], theta[-1])
+
+        def height(t):
+            return _deflated_height(seg, coeffs, jnp.reshape(t, (1,)), length)[0]
+
+        root = _refine_root(height, jnp.where(dipped, lo, 0.0), jnp.where(dipped, hi, theta[1]))
+        theta_c = jnp.where(dipped, root, 0.0)
+        r_c, _ = geo.evaluate(seg, coeffs, jnp.reshape(theta_c, (1,)))
+        return theta_c, jnp.maximum(r_c[0], r[-1]), memory
+
+
+class DiscreteContact(eqx.Module):
+    """Bonds to discrete ligand rings (Eq 12), soft with width `bond_width` (µm)."""
+
+    bond_width: float = 2e-4
+    max_radius: float = eqx.field(static=True, default=14.0)
+    max_density: float = eqx.field(static=True, default=25000.0)
+    receptor_limited: bool = eqx.field(static=True, default=False)
+
+    @property
+    def n_sites(self):
+        return int(np.ceil(self.max_radius * np.sqrt(self.max_density))) + 2
+
+    def spacing(self, params):
+        from .laws import effective_site_density
+
+        rho = params.rho_l
+        if self.receptor_limited:
+            rho = effective_site_density(params.rho_l, params.receptor_density, params.receptor_sharpness)
+        return 1.0 / jnp.sqrt(rho)
+
+    def radii(self, params):
+        return (jnp.arange(self.n_sites) + params.site_shift) * self.spacing(params)
+
+    def init(self, params, contact_radius):
+        # Rings under the initial contact count as bound.
+        return (self.radii(params) <= contact_radius).astype(float)
+
+    def contact_radius(self, bonds, radii, r_c0):
+        outside = jnp.maximum(radii, r_c0)
+        dr = outside - jnp.concatenate([jnp.reshape(r_c0, (1,)), outside[:-1]])
+        # χ_k = 1 − Π_{j≥k}(1 − B_j): "the contact reaches at least ring k".
+        reach = 1.0 - jnp.flip(jnp.cumprod(jnp.flip(1.0 - bonds)))
+        return r_c0 + jnp.sum(dr * reach)
+
+    def update(self, seg, r, z, bonds, params, tension, cell_area):
+        from .laws import bond_threshold
+
+        coeffs = geo.coefficients(seg, r, z)
+        theta = jnp.asarray(_near_contact_grid(seg))
+        rf, zf = geo.evaluate(seg, coeffs, theta)
+        radii = self.radii(params)
+        # Height of the membrane passing over each ring: invert r(θ) on the monotone
+        # (overhanging) part of the near-contact curve; rings it does not reach get +∞.
+        rmono = jax.lax.cummax(jax.lax.stop_gradient(rf))
+        idx = jnp.clip(jnp.searchsorted(rmono, jax.lax.stop_gradient(radii)), 1, _GRID - 1)
+        reached = jax.lax.stop_gradient(radii) <= rmono[-1]
+        beyond = radii > r[-1]
+        t_lo, t_hi = theta[idx - 1], theta[idx]
+        r_lo, r_hi = rmono[idx - 1], rmono[idx]
+        frac = jnp.clip((jax.lax.stop_gradient(radii) - r_lo) / jnp.maximum(r_hi - r_lo, 1e-300), 0.0, 1.0)
+        t0 = jax.lax.stop_gradient(t_lo + frac * (t_hi - t_lo))
+        # One Newton step on r(θ) = r_k carries the derivatives (implicit function rule).
+        rt, zt = geo.evaluate(seg, coeffs, t0)
+        drt, dzt = geo.evaluate(seg, coeffs, t0, deriv=1)
+        safe = jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
+        t_k = t0 - (rt - radii) / safe
+        height = zt + dzt * (t_k - t0)
+        d_thresh = bond_threshold(tension, cell_area, params.kBT, params.kappa_b)
+        candidate = reached & beyond
+        b = jnp.where(candidate, jax.nn.sigmoid((d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width), 0.0)
+        bonds = jnp.maximum(bonds, b)
+        r_c = self.contact_radius(bonds, radii, params.contact_radius0)
+        r_c = jnp.maximum(r_c, r[-1])
+        # Parameter of the new contact line on the curve: where the membrane passes over R_c.
+        i_c = jnp.clip(jnp.searchsorted(rmono, jax.lax.stop_gradient(r_c)), 1, _GRID - 1)
+        f_c = jnp.clip((jax.lax.stop_gradient(r_c) - rmono[i_c - 1]) / jnp.maximum(rmono[i_c] - rmono[i_c - 1], 1e-300), 0.0, 1.0)
+        tc0 = jax.lax.stop_gradient(theta[i_c - 1] + f_c * (theta[i_c] - theta[i_c - 1]))
+        rc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)))
+        drc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)), deriv=1)
+        theta_c = tc0 - (rc_t[0] - r_c) / jnp.where(jnp.abs(drc_t[0]) > 1e-12, drc_t[0], 1.0)
+        theta_c = jnp.where(r_c > r[-1] + 1e-12, jnp.maximum(theta_c, 0.0), 0.0)
+        return theta_c, r_c, bonds
+
+    def bound_count(self, bonds, params):
+        return jnp.sum(bonds * (self.radii(params) > 0))

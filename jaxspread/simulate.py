@@ -1,0 +1,328 @@
+"""The time loop: `simulate(params, model, t_save)` → `Trajectory` (DESIGN.md §2–3).
+
+One step (pure, fixed array shapes):
+1. geometry of the free surface (curvatures, normals, arc length, areas);
+2. laws: tension τ(A_cell) (Eq 1), protrusion strength (Eq 11, latched A_c,trans, Eq 13 decay);
+3. traction on the free surface: cortex (Eq 7) + protrusion (Eq 8) + adhesion (Eq 6) (Eq 4);
+4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity;
+5. forward Euler advection of the free-surface nodes (Eq 20);
+6. contact rule (continuum crossing or discrete bonds) → new contact line, re-anchoring and
+   redistribution of the nodes along the advected curve;
+7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
+
+Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes
+Δt = min(C·h_i/|u_i| (Courant, C = 0.1 of the local node spacing h_i), S·µ h_min/τ (the
+explicit stability limit of the stiffest capillary mode on the finest spacing), Δt_max,
+t_next_save − t), computed from the state and excluded from differentiation (the time grid
+carries no gradient). Steps land exactly on the requested save times; once the last save time
+is reached (or a step fails) the remaining steps of the scan are no-ops (`lax.cond`). The scan
+length `max_steps` is a budget: if it runs out before the end, the trajectory says so in its
+status. The step is wrapped in `jax.checkpoint`, so reverse mode stores only the small state
+per step.
+"""
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import geometry as geo
+from . import laws
+from . import stresses
+from .adhesion import adhesion_stress
+from .params import Params, validate
+from .stokes import SubstrateBoundary, solve_mixed
+
+STATUS_MESSAGES = {
+    0: "ok",
+    1: "non-finite values in a step",
+    2: "invalid contour (node left the half-plane or crossed far below the substrate)",
+    3: "step budget (max_steps) exhausted before the last save time",
+}
+
+
+class Config(eqx.Module):
+    """Numerical settings (static).
+
+    - `n_free`, `n_disk`: elements on the free surface and on the contact disk.
+    - `stretch`: node grading toward the contact line (`spectral.AxisBasis`; 0: Chebyshev).
+    - `courant`: largest node displacement per step as a fraction of the local spacing.
+    - `stability`: multiplier of µ·h_min/τ for the explicit capillary stability limit.
+    - `dt_max`: largest step (s). `max_steps`: length of the scan (step budget).
+    - `progress`: print the simulated time every `progress` steps (0: silent).
+    """
+
+    n_free: int = eqx.field(static=True, default=48)
+    n_disk: int = eqx.field(static=True, default=24)
+    stretch: float = eqx.field(static=True, default=1.2)
+    courant: float = eqx.field(static=True, default=0.1)
+    stability: float = eqx.field(static=True, default=1.5)
+    dt_max: float = eqx.field(static=True, default=1.0)
+    max_steps: int = eqx.field(static=True, default=4000)
+    progress: int = eqx.field(static=True, default=0)
+
+
+class State(eqx.Module):
+    """Dynamic state of one spreading cell."""
+
+    t: jax.Array
+    r: jax.Array  # free-surface nodes, pole first, contact line last (µm)
+    z: jax.Array
+    memory: object  # contact-rule memory (bond weights of the discrete sites)
+    area_trans: jax.Array  # latched A_c,trans (µm²)
+    activity: jax.Array  # protrusion activity a of Eq 13
+    next_save: jax.Array  # index of the next save time
+    status: jax.Array
+    fail_time: jax.Array
+    steps: jax.Array
+
+
+class Trajectory(eqx.Module):
+    """A spreading trajectory at the save times (interface units: µm, s, Pa, mN/m).
+
+    `protrusion` is the applied protrusion stress amplitude at the leading edge (Pa);
+    `bound_sites` the (soft) number of bound rings (discrete model; 0 otherwise);
+    `r`, `z` the free-surface shapes (pole first); `status` 0 if the run reached every save
+    time (see `message`), with `fail_time` the time it stopped otherwise; `steps` the number of
+    time steps taken; `volume_correction` the largest relative volume correction in one step.
+    """
+
+    t: jax.Array
+    contact_area: jax.Array
+    contact_radius: jax.Array
+    cell_area: jax.Array
+    volume: jax.Array
+    tension: jax.Array
+    protrusion: jax.Array
+    bound_sites: jax.Array
+    r: jax.Array
+    z: jax.Array
+    status: jax.Array
+    fail_time: jax.Array
+    steps: jax.Array
+    volume_correction: jax.Array
+
+    def message(self):
+        """Human-readable status (concrete trajectories only)."""
+        code = int(np.max(np.asarray(self.status)))
+        text = STATUS_MESSAGES.get(code, f"status {code}")
+        if code:
+            text += f" (at t = {float(np.min(np.asarray(self.fail_time))):.3f} s)"
+        return text
+
+
+@functools.lru_cache(maxsize=None)
+def _boundary(n_free, n_disk, stretch):
+    return SubstrateBoundary(n_free, n_disk, stretch=stretch)
+
+
+def resting_cell(seg, params):
+    """Initial free surface: the resting sphere of volume V0 touching the substrate at R_c0.
+
+    The sphere's radius is adjusted (fixed-count Newton, traceable) so that the cap that
+    remains above the contact disk has the resting volume πd0³/6.
+    """
+    rc = params.contact_radius0
+    v0 = jnp.pi * params.d0**3 / 6.0
+    a = 0.5 * params.d0
+    for _ in range(8):
+        h = a + jnp.sqrt(a * a - rc * rc)
+        v = jnp.pi * h * h * (3 * a - h) / 3
+        a = a - (v - v0) / (4 * jnp.pi * a * a)
+    return geo.cap_nodes(seg.basis, a, rc)
+
+
+def _diagnostics(seg, r, z, params):
+    """Areas (µm²), volume (µm³), area ratio and tension (mN/m) of a free surface."""
+    r_c = r[-1]
+    free_area = geo.surface_area(seg, r, z)
+    cell_area = free_area + jnp.pi * r_c**2  # A_cell includes the contact disk (MODEL.md)
+    ratio = cell_area / (jnp.pi * params.d0**2)
+    return {
+        "contact_area": jnp.pi * r_c**2,
+        "free_area": free_area,
+        "cell_area": cell_area,
+        "volume": geo.volume_under(seg, r, z),
+        "ratio": ratio,
+        "tension": laws.tension(ratio),
+    }
+
+
+def _traction(model, seg, r, z, params, diag, amplitude):
+    """Free-surface traction (Pa): cortex + protrusion + adhesion (Eq 4)."""
+    km, ka = geo.curvatures(seg, r, z)
+    nr, nz = geo.node_normals(seg, r, z)
+    fr, fz = stresses.cortex_stress(diag["tension"], km, ka, nr, nz)
+    if model.protrusion:
+        s = geo.arc_length(seg, r, z)
+        pr, pz = stresses.protrusion_stress(amplitude, s, s[-1], params.s0, nr, nz)
+        fr, fz = fr + pr, fz + pz
+    if model.adhesion:
+        ar, az = adhesion_stress(r, z, r[-1], params.rho_l, params.sigma_o, params.D0)
+        fr, fz = fr + ar, fz + az
+    return fr, fz
+
+
+def _amplitude(model, params, diag, area_trans, activity):
+    """Applied protrusion amplitude σ_prot,max·P (Eq 11), × activity if transient (Eq 13)."""
+    if not model.protrusion:
+        return jnp.zeros(())
+    fraction = laws.protrusion_fraction(
+        diag["ratio"], diag["contact_area"], area_trans, lower_reference_area=params.A_trans_ref,
+        saturation_area=params.A_trans_dA,
+    )
+    amp = params.sigma_prot_max * fraction
+    return amp * activity if model.transient else amp
+
+
+def make_simulator(model, config=Config()):
+    """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
+
+    `t_save` must be sorted, with t_save[0] ≥ 0; shapes are saved at each of them.
+    """
+    boundary = _boundary(config.n_free, config.n_disk, config.stretch)
+    seg = boundary.segments[0]
+
+    def init(params, r, z):
+        memory = model.contact.init(params, r[-1])
+        diag = _diagnostics(seg, r, z, params)
+        zero = jnp.zeros(())
+        return State(zero, r, z, memory, diag["contact_area"], jnp.ones(()), jnp.zeros((), int),
+                     jnp.zeros((), int), zero, jnp.zeros((), int))
+
+    def advance(state, params, t_save):
+        r, z = state.r, state.z
+        diag = _diagnostics(seg, r, z, params)
+        amplitude = _amplitude(model, params, diag, state.area_trans, state.activity)
+        traction = _traction(model, seg, r, z, params, diag, amplitude)
+        (ur, uz), _ = solve_mixed(boundary, r, z, traction, params.mu)
+
+        # Adaptive step (no gradient through the time grid).
+        s = geo.arc_length(seg, r, z)
+        h = jnp.diff(s)
+        spacing = jnp.minimum(jnp.concatenate([h[:1], h]), jnp.concatenate([h, h[-1:]]))
+        speed = jnp.sqrt(ur**2 + uz**2)
+        dt_courant = config.courant * jnp.min(spacing / jnp.maximum(speed, 1e-300))
+        tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
+        dt_stable = config.stability * params.mu * jnp.min(h) / tau
+        remaining = t_save[state.next_save] - state.t
+        dt = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(dt_courant, dt_stable), jnp.minimum(config.dt_max, remaining)))
+
+        r1 = (r + dt * ur).at[0].set(0.0)
+        z1 = (z + dt * uz).at[-1].set(0.0)
+        theta_c, r_c, memory = model.contact.update(seg, r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
+        r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
+        r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)
+
+        # Volume correction: uniform normal shift δ = (V0 − V)/A_free of all but the contact line.
+        new = _diagnostics(seg, r2, z2, params)
+        delta = (params.volume0 - new["volume"]) / new["free_area"]
+        nr, nz = geo.node_normals(seg, r2, z2)
+        keep = jnp.arange(r.shape[0]) < r.shape[0] - 1
+        r3 = jnp.where(keep, r2 + delta * nr, r2).at[0].set(0.0)
+        z3 = jnp.where(keep, z2 + delta * nz, z2)
+        new = _diagnostics(seg, r3, z3, params)
+
+        area_trans = laws.latch_transition_area(
+            state.area_trans, new["contact_area"], 0.5 * (diag["ratio"] + new["ratio"]), diag["contact_area"]
+        )
+        activity = state.activity
+        if model.transient:
+            delta_bond = 0.05 * model.contact.spacing(params)
+            activity = laws.protrusion_activity(activity, r_c - r[-1], dt, params.t0, delta_bond)
+
+        t = state.t + dt
+        arrived = jnp.abs(t - t_save[state.next_save]) <= 1e-9 * (1.0 + jnp.abs(t))
+        next_save = state.next_save + arrived.astype(int)
+        finite = jnp.all(jnp.isfinite(r3)) & jnp.all(jnp.isfinite(z3)) & jnp.isfinite(dt)
+        valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
+        status = jnp.where(finite, jnp.where(valid, 0, 2), 1)
+        ok = status == 0
+        new_state = State(t, r3, z3, memory, area_trans, activity, next_save, jnp.zeros((), int), t, state.steps + 1)
+        failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time), state, (status, state.t))
+        out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)
+        return out, {"amplitude": amplitude, "correction": jnp.abs(delta) * new["free_area"] / params.volume0,
+                     "saved": jnp.where(ok & arrived, state.next_save, -1)}
+
+    def record(state, params, extra):
+        diag = _diagnostics(seg, state.r, state.z, params)
+        bound = model.contact.bound_count(state.memory, params) if hasattr(model.contact, "bound_count") else jnp.zeros(())
+        return {
+            "t": state.t, "contact_area": diag["contact_area"], "contact_radius": state.r[-1],
+            "cell_area": diag["cell_area"], "volume": diag["volume"], "tension": diag["tension"],
+            "protrusion": extra["amplitude"], "bound_sites": bound, "r": state.r, "z": state.z,
+            "saved": extra["saved"], "correction": extra["correction"],
+        }
+
+    def run(params, t_save):
+        t_save = jnp.asarray(t_save, dtype=float)
+        r0, z0 = resting_cell(seg, params)
+        state = init(params, r0, z0)
+        diag0 = _diagnostics(seg, r0, z0, params)
+        amp0 = _amplitude(model, params, diag0, state.area_trans, state.activity)
+        starts_at_zero = t_save[0] <= 0.0
+        state = eqx.tree_at(lambda s_: s_.next_save, state, starts_at_zero.astype(int))
+        first = record(state, params, {"amplitude": amp0, "correction": jnp.zeros(()),
+                                       "saved": jnp.where(starts_at_zero, 0, -1)})
+        n_save = t_save.shape[0]
+
+        @jax.checkpoint
+        def body(state, _):
+            active = (state.status == 0) & (state.next_save < n_save)
+            # Clamp the save index so that the (unused) active branch stays in range.
+            state, extra = jax.lax.cond(
+                active,
+                lambda s_: advance(eqx.tree_at(lambda x: x.next_save, s_, jnp.minimum(s_.next_save, n_save - 1)), params, t_save),
+                lambda s_: (s_, {"amplitude": jnp.zeros(()), "correction": jnp.zeros(()), "saved": jnp.asarray(-1)}),
+                state,
+            )
+            if config.progress:
+                jax.lax.cond(
+                    active & (state.steps % config.progress == 0),
+                    lambda: jax.debug.callback(_print_progress, state.t, jnp.pi * state.r[-1] ** 2, state.steps),
+                    lambda: None,
+                )
+            return state, record(state, params, extra)
+
+        final, ys = jax.lax.scan(body, state, None, length=config.max_steps)
+        ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
+        saved = ys["saved"]
+        idx = jax.vmap(lambda k: jnp.argmax(saved == k))(jnp.arange(n_save))
+        reached = jax.vmap(lambda k: jnp.any(saved == k))(jnp.arange(n_save))
+        pick = {k: v[idx] for k, v in ys.items() if k not in ("saved", "correction")}
+        status = jnp.where((final.status == 0) & ~jnp.all(reached), 3, final.status)
+        fail_time = jnp.where(status == 3, final.t, final.fail_time)
+        return Trajectory(
+            pick["t"], pick["contact_area"], pick["contact_radius"], pick["cell_area"], pick["volume"],
+            pick["tension"], pick["protrusion"], pick["bound_sites"], pick["r"], pick["z"],
+            status, fail_time, final.steps, jnp.max(ys["correction"]),
+        )
+
+    return run
+
+
+def _print_progress(t, area, steps):
+    print(f"  t = {float(t):8.2f} s   A_c = {float(area):8.2f} µm²   steps = {int(steps)}", flush=True)
+
+
+@eqx.filter_jit
+def _run(params, model, t_save, config):
+    return make_simulator(model, config)(params, t_save)
+
+
+def simulate(params: Params, model, t_save, config: Config = Config()):
+    """Simulate one spreading trajectory and return it at the times `t_save` (s).
+
+    Validates the parameters and save times first (clear errors before compiling), then runs
+    the jit-compiled `lax.scan` (compiled once per model and configuration). For batches, use
+    `make_simulator` with `jax.vmap`.
+    """
+    validate(params)
+    t_save = np.asarray(t_save, dtype=float)
+    if t_save.ndim != 1 or t_save.size == 0 or not np.all(np.isfinite(t_save)):
+        raise ValueError("t_save must be a non-empty 1-D array of finite times (s)")
+    if t_save[0] < 0 or np.any(np.diff(t_save) <= 0):
+        raise ValueError("t_save must be non-negative and strictly increasing")
+    return _run(params, model, jnp.asarray(t_save), config)

@@ -25,7 +25,6 @@ Usage::
 """
 
 import argparse
-import functools
 import json
 import sys
 import time
@@ -33,10 +32,9 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-from numpy.polynomial import legendre
 
+from jaxspread import drop, stokes
 from jaxspread import geometry as geo
-from jaxspread import stokes
 from jaxspread.analytic import lamb_rate, point_force_flow
 from jaxspread.analytic import sphere_drag as drag_exact
 
@@ -65,17 +63,11 @@ def sphere_drag(n, a=1.3, mu=2.0, speed=0.7):
     }
 
 
-def _tension_traction(seg, r, z, tau):
-    km, ka = geo.curvatures(seg, r, z)
-    nr, nz = geo.node_normals(seg, r, z)
-    return -tau * (km + ka) * nr, -tau * (km + ka) * nz
-
-
 def sphere_at_rest(n, a=2.0, tau=0.03, mu=5.0):
     b = stokes.DropBoundary(n)
     seg = b.segments[0]
     r, z = geo.drop_nodes(seg.basis, lambda p: a + 0 * p)
-    u = stokes.solve_traction(b, r, z, _tension_traction(seg, r, z, tau), mu)
+    u = stokes.solve_traction(b, r, z, drop.tension_traction(seg, r, z, tau), mu)
     return {"sphere_u": _max_abs(*u) / (tau / mu)}
 
 
@@ -83,7 +75,7 @@ def cap_at_rest(n, upper, a=4.25, contact_radius=3.0, tau=0.02, mu=3.0):
     b = stokes.SubstrateBoundary(n, n // 2)
     seg = b.segments[0]
     r, z = geo.cap_nodes(seg.basis, a, contact_radius, upper=upper)
-    u, _ = stokes.solve_mixed(b, r, z, _tension_traction(seg, r, z, tau), mu)
+    u, _ = stokes.solve_mixed(b, r, z, drop.tension_traction(seg, r, z, tau), mu)
     return _max_abs(*u) / (tau / mu)
 
 
@@ -109,44 +101,17 @@ def exact_flow_mixed(n):
     return {"mixed_u_rel_err": err_u, "mixed_f_disk_rel_err": err_f}
 
 
-def _mode_amplitude(r, z, n_mode, degree=8):
-    r, z = np.asarray(r), np.asarray(z)
-    radius = np.hypot(r, z)
-    return legendre.legfit(z / radius, radius, degree)[n_mode]
-
-
-@functools.cache
-def _drop_stepper(n_nodes):
-    """Jitted velocity and redistribution of a drop with τ = µ = 1 (one compilation per N)."""
-    b = stokes.DropBoundary(n_nodes)
-    seg = b.segments[0]
-
-    @jax.jit
-    def velocity(r, z):
-        return stokes.solve_traction(b, r, z, _tension_traction(seg, r, z, 1.0), 1.0)
-
-    return seg, velocity, jax.jit(functools.partial(geo.redistribute, seg))
-
-
 def relaxation_rate(n_mode, eps, n_nodes, t_end=0.8):
     """Measured decay rate of P_n on a drop of radius 1, τ = µ = 1 (as tests/test_relaxation.py)."""
-    dt = 0.05 * min(1.0, 128 / n_nodes)
+    dt = 0.05 * min(1.0, 128 / n_nodes)  # keep RK4 stable on the finest spacing
     steps = round(t_end / dt)
-    seg, velocity, redistribute = _drop_stepper(n_nodes)
-    r, z = geo.drop_nodes(
-        seg.basis, lambda p: 1.0 + eps * legendre.legval(np.cos(p), [0] * n_mode + [1])
-    )
-    r, z = redistribute(r, z)
-    amps = [_mode_amplitude(r, z, n_mode)]
-    for _ in range(steps):  # classical RK4, then back to the fixed grading
-        k1 = velocity(r, z)
-        k2 = velocity(r + 0.5 * dt * k1[0], z + 0.5 * dt * k1[1])
-        k3 = velocity(r + 0.5 * dt * k2[0], z + 0.5 * dt * k2[1])
-        k4 = velocity(r + dt * k3[0], z + dt * k3[1])
-        r = r + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        z = z + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        r, z = redistribute(r, z)
-        amps.append(_mode_amplitude(r, z, n_mode))
+    b = stokes.DropBoundary(n_nodes)
+    step = drop.relaxation_stepper(b, 1.0, 1.0, dt)
+    r, z = drop.perturbed_drop(b, 1.0, n_mode, eps)
+    amps = [drop.mode_amplitude(r, z, n_mode)]
+    for _ in range(steps):
+        r, z = step(r, z)
+        amps.append(drop.mode_amplitude(r, z, n_mode))
     t = dt * np.arange(steps + 1)
     return float(-np.polyfit(t, np.log(np.abs(amps)), 1)[0])
 

@@ -6,18 +6,7 @@ import pytest
 
 from jaxspread import geometry as geo
 from jaxspread import stokes
-
-
-def point_force_flow(r, z, nr, nz, z_force, mu=1.0):
-    """Exact Stokes flow of a unit axial point force at (0, z_force): u and σ·n (3-D formulas)."""
-    dz = z - z_force
-    rho = np.sqrt(r**2 + dz**2)
-    ur = r * dz / rho**3 / (8 * np.pi * mu)
-    uz = (1 / rho + dz**2 / rho**3) / (8 * np.pi * mu)
-    dn = r * nr + dz * nz
-    fr = -6 * r * dz * dn / rho**5 / (8 * np.pi)
-    fz = -6 * dz * dz * dn / rho**5 / (8 * np.pi)
-    return (ur, uz), (fr, fz)
+from jaxspread.analytic import point_force_flow
 
 
 def rel(got, exact):

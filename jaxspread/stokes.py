@@ -102,7 +102,7 @@ class Boundary:
     the axial equation and axial unknowns exist (u_r = f_r = 0 by symmetry).
     """
 
-    def __init__(self, segments, node_points, axis_points, quad=8, quad_log=8):
+    def __init__(self, segments, node_points, axis_points, quad=6, quad_log=6):
         self.segments = list(segments)
         self.node_points = [np.asarray(p) for p in node_points]
         self.n_points = int(max(int(p.max()) for p in self.node_points) + 1)
@@ -225,7 +225,7 @@ def _row(fr):
 class DropBoundary(Boundary):
     """A closed free drop, pole to pole, with `n` elements on the meridian."""
 
-    def __init__(self, n, quad=8, quad_log=8):
+    def __init__(self, n, quad=6, quad_log=6):
         seg = geo.Segment(PolesBasis(n), +1.0)
         super().__init__([seg], [np.arange(n + 1)], (0, n), quad, quad_log)
 
@@ -238,7 +238,7 @@ class SubstrateBoundary(Boundary):
     sets the node grading of both segments (`spectral.AxisBasis`).
     """
 
-    def __init__(self, n_free, n_disk, quad=8, quad_log=8, stretch=0.0):
+    def __init__(self, n_free, n_disk, quad=6, quad_log=6, stretch=0.0):
         free = geo.Segment(AxisBasis(n_free, stretch), -1.0)
         disk = geo.Segment(AxisBasis(n_disk, stretch), +1.0)
         disk_points = np.concatenate([n_free + 1 + np.arange(n_disk), [n_free]])

@@ -49,8 +49,8 @@ def _deflated_height(seg, coeffs, theta, length):
     z = Σ a_k cos 2kθ and z(0) = Σ a_k = 0 it is −Σ a_k (sin kθ / sin(θ/2))²/L, evaluated
     without cancellation (and equal to −Σ 4k² a_k/L at θ = 0).
     """
-    k = np.asarray(seg.basis.even_k(), dtype=float) / 2.0
     theta = jnp.asarray(theta)[..., None]
+    k = (np.asarray(seg.basis.even_k(), dtype=float) / 2.0).reshape((1,) * (theta.ndim - 1) + (-1,))
     half = jnp.sin(0.5 * theta)
     at_zero = half == 0.0
     ratio = jnp.where(at_zero, 2.0 * k, jnp.sin(k * theta) / jnp.where(at_zero, 1.0, half))
@@ -71,6 +71,23 @@ def _refine_root(f, lo, hi, steps=30):
     # Implicit-function derivative: x* = x − f(x)/f'(x) with x held fixed.
     slope = jax.grad(f)(x)
     return x - f(x) / jnp.where(jnp.abs(slope) > 1e-300, slope, 1.0)
+
+
+def _radius_root(seg, coeffs, radii, start, steps=4):
+    """θ where the curve passes radius r_k (Newton from a grid estimate), without gradient.
+
+    Converging first makes the final, differentiated Newton step exact (implicit function
+    rule): at the root the derivative of the result with respect to the start point vanishes.
+    """
+    coeffs = jax.lax.stop_gradient(coeffs)
+    radii = jax.lax.stop_gradient(radii)
+
+    def body(_, t):
+        rt, _ = geo.evaluate(seg, coeffs, t)
+        drt, _ = geo.evaluate(seg, coeffs, t, deriv=1)
+        return t - (rt - radii) / jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
+
+    return jax.lax.stop_gradient(jax.lax.fori_loop(0, steps, body, jax.lax.stop_gradient(start)))
 
 
 class ContinuumContact(eqx.Module):
@@ -149,8 +166,8 @@ class DiscreteContact(eqx.Module):
         t_lo, t_hi = theta[idx - 1], theta[idx]
         r_lo, r_hi = rmono[idx - 1], rmono[idx]
         frac = jnp.clip((jax.lax.stop_gradient(radii) - r_lo) / jnp.maximum(r_hi - r_lo, 1e-300), 0.0, 1.0)
-        t0 = jax.lax.stop_gradient(t_lo + frac * (t_hi - t_lo))
-        # One Newton step on r(θ) = r_k carries the derivatives (implicit function rule).
+        t0 = _radius_root(seg, coeffs, radii, t_lo + frac * (t_hi - t_lo))
+        # A last Newton step at the converged root carries the derivatives (implicit function).
         rt, zt = geo.evaluate(seg, coeffs, t0)
         drt, dzt = geo.evaluate(seg, coeffs, t0, deriv=1)
         safe = jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
@@ -165,7 +182,7 @@ class DiscreteContact(eqx.Module):
         # Parameter of the new contact line on the curve: where the membrane passes over R_c.
         i_c = jnp.clip(jnp.searchsorted(rmono, jax.lax.stop_gradient(r_c)), 1, _GRID - 1)
         f_c = jnp.clip((jax.lax.stop_gradient(r_c) - rmono[i_c - 1]) / jnp.maximum(rmono[i_c] - rmono[i_c - 1], 1e-300), 0.0, 1.0)
-        tc0 = jax.lax.stop_gradient(theta[i_c - 1] + f_c * (theta[i_c] - theta[i_c - 1]))
+        tc0 = _radius_root(seg, coeffs, jnp.reshape(r_c, (1,)), jnp.reshape(theta[i_c - 1] + f_c * (theta[i_c] - theta[i_c - 1]), (1,)))[0]
         rc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)))
         drc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)), deriv=1)
         theta_c = tc0 - (rc_t[0] - r_c) / jnp.where(jnp.abs(drc_t[0]) > 1e-12, drc_t[0], 1.0)

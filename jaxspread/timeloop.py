@@ -11,7 +11,7 @@ One step (pure, fixed array shapes):
 7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
 
 Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes
-Δt = min(C·h_i/|u_i| (Courant, C = 0.1 of the local node spacing h_i), S·µ h_min/τ (the
+Δt = min(C·h_i/|u_i·n_i| (Courant, C = 0.1 of the local node spacing h_i), S·µ h_min/τ (the
 explicit stability limit of the stiffest capillary mode on the finest spacing), Δt_max,
 t_next_save − t), computed from the state and excluded from differentiation (the time grid
 carries no gradient). Steps land exactly on the requested save times; once the last save time
@@ -203,7 +203,10 @@ def make_simulator(model, config=Config()):
         s = geo.arc_length(seg, r, z)
         h = jnp.diff(s)
         spacing = jnp.minimum(jnp.concatenate([h[:1], h]), jnp.concatenate([h, h[-1:]]))
-        speed = jnp.sqrt(ur**2 + uz**2)
+        # Only the normal velocity changes the shape: tangential motion is undone by the
+        # redistribution of the nodes along the curve.
+        nr, nz = geo.node_normals(seg, r, z)
+        speed = jnp.abs(ur * nr + uz * nz)
         dt_courant = config.courant * jnp.min(spacing / jnp.maximum(speed, 1e-300))
         tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
         dt_stable = config.stability * params.mu * jnp.min(h) / tau
@@ -279,10 +282,10 @@ def make_simulator(model, config=Config()):
                 state,
             )
             if config.progress:
-                jax.lax.cond(
-                    active & (state.steps % config.progress == 0),
-                    lambda: jax.debug.callback(_print_progress, state.t, jnp.pi * state.r[-1] ** 2, state.steps),
-                    lambda: None,
+                # The filter runs in Python: under vmap a `lax.cond` here would fire every step.
+                jax.debug.callback(
+                    functools.partial(_print_progress, config.progress),
+                    state.t, jnp.pi * state.r[-1] ** 2, state.steps, active,
                 )
             return state, record(state, params, extra)
 
@@ -291,7 +294,11 @@ def make_simulator(model, config=Config()):
         saved = ys["saved"]
         idx = jax.vmap(lambda k: jnp.argmax(saved == k))(jnp.arange(n_save))
         reached = jax.vmap(lambda k: jnp.any(saved == k))(jnp.arange(n_save))
-        pick = {k: v[idx] for k, v in ys.items() if k not in ("saved", "correction")}
+        # Save times never reached (failed or exhausted run) hold NaN.
+        pick = {
+            k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v[idx], jnp.nan)
+            for k, v in ys.items() if k not in ("saved", "correction")
+        }
         status = jnp.where((final.status == 0) & ~jnp.all(reached), 3, final.status)
         fail_time = jnp.where(status == 3, final.t, final.fail_time)
         return Trajectory(
@@ -303,8 +310,14 @@ def make_simulator(model, config=Config()):
     return run
 
 
-def _print_progress(t, area, steps):
-    print(f"  t = {float(t):8.2f} s   A_c = {float(area):8.2f} µm²   steps = {int(steps)}", flush=True)
+def _print_progress(every, t, area, steps, active):
+    t, area, steps, active = (np.atleast_1d(np.asarray(x)) for x in (t, area, steps, active))
+    show = active & (steps % every == 0)
+    if np.any(show):
+        i = np.flatnonzero(show)
+        text = "  ".join(f"t = {t[k]:8.2f} s  A_c = {area[k]:8.2f} µm²" for k in i[:4])
+        more = f"  (+{i.size - 4} more)" if i.size > 4 else ""
+        print(f"  step {int(steps[i[0]]):6d}: {text}{more}", flush=True)
 
 
 @eqx.filter_jit

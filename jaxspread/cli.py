@@ -1,9 +1,17 @@
 """Command-line interface: the `jaxspread` console script and `python -m jaxspread`.
 
-Subcommands (DESIGN.md §5):
-- `demo`: the Stokes-solver demonstration (below). `simulate` and `fit` are added here when the
-  simulator and the fitting layer exist; each subcommand is one `_add_<name>` function that
-  registers its parser and its handler.
+Subcommands (DESIGN.md §5); each is one `_add_<name>` function that registers its parser and
+its handler:
+- `demo`: the Stokes-solver demonstration (below).
+- `simulate`: one model version with chosen parameters (`--set name=value`, `--density RHO`,
+  µ = the model's viscosity unless set), to `--t-end` seconds; for the discrete models
+  `--shifts K` averages K lateral shifts of the ligand rings (site_shift = k/K) in one `vmap`.
+  Writes `trajectory.csv` (time_s, contact_area_um2, cell_area_um2, tension_mN_per_m,
+  protrusion_Pa, contact_radius_um, volume_um3, plus bound_sites for the discrete models and
+  contact_area_um2_shift<k> with shifts), `shapes.npz` (t, r, z; pole first), `summary.json`,
+  `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif`. Exit status 2 for bad
+  options (one line naming the problem), 1 if the run stopped early (what it reached is written).
+- `fit` is added here when the fitting layer exists.
 
 `jaxspread demo [--out DIR] [--n N]` does three real solves in interface units (µm, s, Pa, mN/m),
 with the resting-cell values of `Params` (radius d0/2 = 4.25 µm, µ = 1660 Pa·s, s0 = 0.8 µm) and
@@ -27,10 +35,9 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-from numpy.polynomial import legendre
 
 from . import geometry as geo
-from . import laws, stokes
+from . import drop, laws, stokes
 from .analytic import lamb_rate
 from .params import Params
 
@@ -53,23 +60,10 @@ def _log(msg):
     print(msg, file=sys.stderr, flush=True)
 
 
-def _tension_traction(seg, r, z, tension):
-    km, ka = geo.curvatures(seg, r, z)
-    nr, nz = geo.node_normals(seg, r, z)
-    return -tension * (km + ka) * nr, -tension * (km + ka) * nz
-
-
 def _check_finite(step, *arrays):
     for a in arrays:
         if not bool(jnp.all(jnp.isfinite(a))):
             raise DemoError(f"{step}: the Stokes solve returned non-finite values")
-
-
-def _p2_amplitude(r, z):
-    """P2 coefficient of a Legendre fit of R(ψ) (P1 absorbs any drift), length units of r, z."""
-    r, z = np.asarray(r), np.asarray(z)
-    radius = np.hypot(r, z)
-    return legendre.legfit(z / radius, radius, 8)[2]
 
 
 def relax_drop(
@@ -92,36 +86,23 @@ def relax_drop(
     steps = math.ceil(t_end / dt_max)
     dt = t_end / steps
 
-    @jax.jit
-    def velocity(r, z):
-        return stokes.solve_traction(b, r, z, _tension_traction(seg, r, z, tension), mu)
-
-    redistribute = jax.jit(lambda r, z: geo.redistribute(seg, r, z))
+    step = drop.relaxation_stepper(b, tension, mu, dt)
     volume = jax.jit(lambda r, z: geo.volume_under(seg, r, z))
 
     runs = {}
     for sign in (+1, -1):
         eps = sign * epsilon
-        r, z = geo.drop_nodes(
-            seg.basis, lambda p, e=eps: radius * (1 + e * legendre.legval(np.cos(p), [0, 0, 1]))
-        )
-        r, z = redistribute(r, z)
+        r, z = drop.perturbed_drop(b, radius, 2, eps)
         v0 = float(volume(r, z))
-        amps, vols = [_p2_amplitude(r, z)], [v0]
+        amps, vols = [drop.mode_amplitude(r, z, 2)], [v0]
         profiles = [(0.0, np.asarray(r), np.asarray(z))]
         snapshots = {round(steps * j / 3) for j in (1, 2, 3)}
         reports = {max(1, round(steps * j / 4)) for j in (1, 2, 3, 4)}
         t0 = time.perf_counter()
         for k in range(steps):
-            k1 = velocity(r, z)
-            k2 = velocity(r + 0.5 * dt * k1[0], z + 0.5 * dt * k1[1])
-            k3 = velocity(r + 0.5 * dt * k2[0], z + 0.5 * dt * k2[1])
-            k4 = velocity(r + dt * k3[0], z + dt * k3[1])
-            r = r + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            z = z + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            r, z = redistribute(r, z)
+            r, z = step(r, z)
             _check_finite("drop relaxation", r, z)
-            amps.append(_p2_amplitude(r, z))
+            amps.append(drop.mode_amplitude(r, z, 2))
             vols.append(float(volume(r, z)))
             if k + 1 in snapshots:
                 profiles.append(((k + 1) * dt, np.asarray(r), np.asarray(z)))
@@ -165,7 +146,7 @@ def cap_solves(n, radius, contact_radius, tension, mu, protrusion, s0):
     r, z = geo.cap_nodes(seg.basis, radius, contact_radius)
     rd, zd = b.disk_nodes(r[-1])
     nr, nz = geo.node_normals(seg, r, z)
-    fr_t, fz_t = _tension_traction(seg, r, z, tension)
+    fr_t, fz_t = drop.tension_traction(seg, r, z, tension)
     s = geo.arc_length(seg, r, z)  # from the top pole, µm
     sigma = protrusion * jnp.exp(-(s[-1] - s) / s0)  # Eq 8, along the outward normal
     solve = jax.jit(lambda fr, fz: stokes.solve_mixed(b, r, z, (fr, fz), mu))
@@ -506,6 +487,461 @@ def _add_demo(subparsers):
     p.set_defaults(handler=lambda args: _cmd_demo(args, p))
 
 
+# ---------------------------------------------------------------------------------------------
+# `jaxspread simulate`
+# ---------------------------------------------------------------------------------------------
+
+SIM_MODELS = ("brownian", "protrusive", "protrusive-adhesion", "discrete", "discrete-receptor")
+SIM_GIF_FRAMES = 80  # at most this many frames in spreading.gif
+SIM_PROGRESS_LINES = 10  # about this many progress lines per run
+# Time steps per simulated second seen at the default Config, used only to space the progress
+# lines and to size the default step budget: about 2500 steps for 200 s for the protrusive and
+# discrete models, up to 5000 with strong continuum adhesion, and up to ~80/s for the Brownian
+# zipper near equilibrium at high ligand density (the capillary stability limit µ·h_min/τ with the
+# low µ = 200 Pa·s). Every save time is also a step boundary, hence the + n_save.
+SIM_STEPS_PER_SECOND = {"brownian": 40.0, "protrusive-adhesion": 18.0}
+SIM_DEFAULT_STEPS_PER_SECOND = 13.0
+SIM_BUDGET_PER_SECOND = {"brownian": 100.0}
+SIM_DEFAULT_BUDGET_PER_SECOND = 30.0
+
+
+class SimulateError(ValueError):
+    """A bad combination of `simulate` options (reported as one line, exit status 2)."""
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _int_at_least(lower):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < lower:
+            raise argparse.ArgumentTypeError(f"must be an integer ≥ {lower}, got {value}")
+        return value
+
+    return parse
+
+
+def simulation_params(model, assignments=(), density=None):
+    """Parameters of one run: `Params()` with µ = the model's viscosity, then `--set`, `--density`.
+
+    Raises `ValueError` (one line naming the parameter) for unknown names or bad values.
+    """
+    from .params import params_from_strings
+
+    assignments = list(assignments)
+    if density is not None:
+        if any(str(a).partition("=")[0].strip() == "rho_l" for a in assignments):
+            raise SimulateError(
+                "give the ligand density once: --density or --set rho_l=..., not both"
+            )
+        assignments.append(f"rho_l={density!r}")
+    return params_from_strings(Params(mu=model.viscosity), assignments)
+
+
+def default_n_save(t_end):
+    """Save every second between 20 and 200 s (21 to 201 saves); every save is a step boundary."""
+    return int(min(201, max(21, round(t_end) + 1)))
+
+
+def default_max_steps(model_name, t_end, n_save):
+    """A generous step budget for `t_end` seconds at the default Config (at least 4000)."""
+    rate = SIM_BUDGET_PER_SECOND.get(model_name, SIM_DEFAULT_BUDGET_PER_SECOND)
+    return max(4000, int(math.ceil(rate * t_end)) + 2 * n_save)
+
+
+def progress_interval(model_name, t_end, n_save, max_steps):
+    """Steps between progress lines, for about SIM_PROGRESS_LINES lines per run."""
+    expected = min(max_steps, expected_steps(model_name, t_end, n_save))
+    return max(1, int(round(expected / SIM_PROGRESS_LINES)))
+
+
+def expected_steps(model_name, t_end, n_save):
+    """Rough number of steps a run takes at the default Config (progress spacing, vmap budgets)."""
+    rate = SIM_STEPS_PER_SECOND.get(model_name, SIM_DEFAULT_STEPS_PER_SECOND)
+    return rate * t_end + n_save
+
+
+def batched_max_steps(model_name, t_end, n_save):
+    """A tight step budget for vmapped runs: they pay for every step of the scan (run_batch)."""
+    return int(math.ceil(1.15 * expected_steps(model_name, t_end, n_save))) + 20
+
+
+def run_batch(params, model, t_save, config, batch_fields=(), retries=0, log=print):
+    """Run `make_simulator(model, config)` on `params`, vmapped over `batch_fields` (axis 0).
+
+    The fields named in `batch_fields` must hold 1-D arrays of one common length; the other
+    fields are shared (in_axes None), so the whole batch is one compile. A vmapped run pays for
+    every step of the scan (the no-op `lax.cond` of finished members becomes a select), so give
+    it a tight `config.max_steps`; with `retries` > 0 a run that exhausts its step budget is
+    rerun with twice the budget (a new compile each time).
+
+    **Returns:** (trajectory as a pytree of numpy arrays, compile seconds, run seconds, config).
+    """
+    import equinox as eqx
+
+    from .timeloop import make_simulator
+
+    t_save = jnp.asarray(t_save, dtype=float)
+    compile_s = run_s = 0.0
+    while True:
+        run = make_simulator(model, config)
+        if batch_fields:
+            axes = jax.tree_util.tree_map(lambda _: None, params)
+            axes = eqx.tree_at(
+                lambda p: tuple(getattr(p, f) for f in batch_fields),
+                axes,
+                (0,) * len(batch_fields),
+                is_leaf=lambda x: x is None,
+            )
+            fn = jax.jit(jax.vmap(run, in_axes=(axes, None)))
+        else:
+            fn = jax.jit(run)
+        t0 = time.perf_counter()
+        compiled = fn.lower(params, t_save).compile()
+        t1 = time.perf_counter()
+        traj = jax.block_until_ready(compiled(params, t_save))
+        t2 = time.perf_counter()
+        compile_s, run_s = compile_s + t1 - t0, run_s + t2 - t1
+        traj = jax.tree_util.tree_map(np.asarray, traj)
+        if retries <= 0 or int(np.max(traj.status)) != 3:
+            return traj, compile_s, run_s, config
+        retries -= 1
+        config = eqx.tree_at(lambda c: c.max_steps, config, 2 * config.max_steps)
+        log(f"  step budget exhausted; rerunning with max_steps = {config.max_steps}")
+
+
+def reached_mask(traj, t_save):
+    """Which save times a (possibly batched) trajectory reached (unreached entries hold t = 0)."""
+    t = np.asarray(traj.t)
+    return np.abs(t - t_save) <= 1e-9 * (1.0 + np.abs(t_save))
+
+
+def _csv_columns(traj, t_save, model, shifts):
+    """Columns (name, values) of trajectory.csv; means over shifts when batched."""
+    reached = reached_mask(traj, t_save)
+
+    def col(values):
+        values = np.where(reached, np.asarray(values, dtype=float), np.nan)
+        return values.mean(axis=0) if values.ndim == 2 else values
+
+    columns = [
+        ("time_s", np.asarray(t_save, dtype=float)),
+        ("contact_area_um2", col(traj.contact_area)),
+        ("cell_area_um2", col(traj.cell_area)),
+        ("tension_mN_per_m", col(traj.tension)),
+        ("protrusion_Pa", col(traj.protrusion)),
+        ("contact_radius_um", col(traj.contact_radius)),
+        ("volume_um3", col(traj.volume)),
+    ]
+    if model.name.startswith("discrete"):
+        columns.append(("bound_sites", col(traj.bound_sites)))
+    if shifts is not None and len(shifts) > 1:
+        area = np.where(reached, traj.contact_area, np.nan)
+        for k in range(len(shifts)):
+            columns.append((f"contact_area_um2_shift{k}", area[k]))
+    keep = reached if reached.ndim == 1 else reached.any(axis=0)
+    n_rows = int(np.max(np.nonzero(keep)[0])) + 1 if keep.any() else 0
+    return [(name, values[:n_rows]) for name, values in columns]
+
+
+def write_csv(path, columns):
+    names = [name for name, _ in columns]
+    n = len(columns[0][1]) if columns else 0
+    with open(path, "w") as fh:
+        fh.write(",".join(names) + "\n")
+        for i in range(n):
+            fh.write(",".join(f"{values[i]:.10g}" for _, values in columns) + "\n")
+
+
+def _outline(r, z):
+    """The whole cell's outline from one meridian (pole first): mirror r → −r."""
+    r, z = np.asarray(r), np.asarray(z)
+    return np.concatenate([-r[::-1], r[1:]]), np.concatenate([z[::-1], z[1:]])
+
+
+def _shape_limits(r, z):
+    half = 1.08 * float(np.nanmax(r))
+    top = 1.08 * float(np.nanmax(z))
+    return (-half, half), (-0.04 * top, top)
+
+
+def _plot_area(path, cols, title):
+    from matplotlib.figure import Figure
+
+    data = dict(cols)
+    t = data["time_s"]
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.subplots()
+    shift_cols = [name for name in data if name.startswith("contact_area_um2_shift")]
+    for k, name in enumerate(shift_cols):
+        ax.plot(t, data[name], lw=0.8, color="0.6", label="single shifts" if k == 0 else None)
+    ax.plot(t, data["contact_area_um2"], "C0-", lw=2,
+            label=f"mean of {len(shift_cols)} shifts" if shift_cols else None)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("contact area (µm²)")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlim(0, t[-1] if len(t) else 1)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    if shift_cols:
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+
+
+def _plot_tension_protrusion(path, cols, title):
+    from matplotlib.figure import Figure
+
+    data = dict(cols)
+    t = data["time_s"]
+    fig = Figure(figsize=(6, 5.5), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.plot(t, data["tension_mN_per_m"], "C1-", lw=1.5)
+    ax1.set_ylabel("cortical tension (mN/m)")
+    ax1.set_title(title, fontsize=10)
+    ax1.grid(alpha=0.3)
+    ax2.plot(t, data["protrusion_Pa"], "C2-", lw=1.5)
+    ax2.set_ylabel("protrusion stress at the\ncontact line (Pa)")
+    ax2.set_xlabel("time (s)")
+    ax2.grid(alpha=0.3)
+    ax2.set_xlim(0, t[-1] if len(t) else 1)
+    fig.savefig(path, dpi=110)
+
+
+def _snapshot_indices(n, count=5):
+    return sorted({int(round(i)) for i in np.linspace(0, n - 1, count)})
+
+
+def _plot_shapes(path, t, r, z, title):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 3.6), layout="constrained")
+    ax = fig.subplots()
+    xlim, ylim = _shape_limits(r, z)
+    for j, i in enumerate(_snapshot_indices(len(t))):
+        x, y = _outline(r[i], z[i])
+        ax.plot(x, y, "-", lw=1.5, color=f"C{j}", label=f"t = {t[i]:.4g} s")
+    ax.axhline(0.0, color="k", lw=1.5)
+    ax.set_aspect("equal")
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_xlabel("r (µm)")
+    ax.set_ylabel("z (µm)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.savefig(path, dpi=110)
+
+
+def _write_gif(path, t, r, z, area, title):
+    """spreading.gif with matplotlib.animation.PillowWriter (Pillow is a matplotlib dependency)."""
+    from matplotlib.animation import PillowWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    frames = _snapshot_indices(len(t), min(SIM_GIF_FRAMES, len(t)))
+    xlim, ylim = _shape_limits(r, z)
+    # Figure sized to the (equal-aspect) data box: 2.6 inches of axes height.
+    aspect = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
+    width = min(max(2.6 * aspect, 2.6), 9.0)
+    fig = Figure(figsize=(width + 0.9, 2.6 + 0.9))
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.7 / (width + 0.9), 0.55 / 3.5, width / (width + 0.9), 2.6 / 3.5))
+    ax.axhline(0.0, color="k", lw=1.5)
+    (line,) = ax.plot([], [], "C0-", lw=2)
+    ax.set_aspect("equal")
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_xlabel("r (µm)")
+    ax.set_ylabel("z (µm)")
+    label = fig.suptitle("", fontsize=9)
+    fps = max(4, min(15, len(frames) // 6))
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=80):
+        for i in frames:
+            line.set_data(*_outline(r[i], z[i]))
+            label.set_text(f"{title}\nt = {t[i]:6.1f} s   contact area {area[i]:6.1f} µm²")
+            writer.grab_frame()
+
+
+def write_outputs(out, traj, t_save, model, params, shifts, title):
+    """trajectory.csv, shapes.npz, area.png, tension_protrusion.png, shapes.png, spreading.gif.
+
+    Only the save times the run reached are written. With shifts, the shapes are those of the
+    first shift (all shifts are in shapes.npz as r_shifts, z_shifts).
+    """
+    cols = _csv_columns(traj, t_save, model, shifts)
+    n = len(cols[0][1])
+    write_csv(out / "trajectory.csv", cols)
+    r, z = np.asarray(traj.r), np.asarray(traj.z)
+    extra = {}
+    if r.ndim == 3:
+        extra = {"r_shifts": r[:, :n], "z_shifts": z[:, :n], "site_shift": np.asarray(shifts)}
+        r, z = r[0], z[0]
+    area0 = np.asarray(traj.contact_area)
+    area0 = area0[0] if area0.ndim == 2 else area0
+    np.savez(out / "shapes.npz", t=np.asarray(t_save)[:n], r=r[:n], z=z[:n], **extra)
+    files = ["trajectory.csv", "shapes.npz"]
+    if n >= 2:
+        _plot_area(out / "area.png", cols, title)
+        _plot_tension_protrusion(out / "tension_protrusion.png", cols, title)
+        _plot_shapes(out / "shapes.png", t_save[:n], r[:n], z[:n], title)
+        _write_gif(out / "spreading.gif", t_save[:n], r[:n], z[:n], area0[:n], title)
+        files += ["area.png", "tension_protrusion.png", "shapes.png", "spreading.gif"]
+    return files
+
+
+def _cmd_simulate(args, parser):
+    from .models import get_model
+    from .timeloop import Config, STATUS_MESSAGES
+
+    out = pathlib.Path(args.out)
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {out}: exists and is not a directory")
+    model = get_model(args.model)
+    try:
+        params = simulation_params(model, args.set or (), args.density)
+        shifts = None
+        if args.shifts is not None:
+            if not model.name.startswith("discrete"):
+                raise SimulateError(f"--shifts applies to the discrete models, not {model.name!r}")
+            if any(str(a).partition("=")[0].strip() == "site_shift" for a in args.set or ()):
+                raise SimulateError("--shifts sets site_shift = k/K itself; drop --set site_shift")
+            shifts = np.arange(args.shifts) / args.shifts
+            if args.shifts > 1:
+                params = params.replace(site_shift=jnp.asarray(shifts))
+            else:
+                params = params.replace(site_shift=0.0)
+    except ValueError as e:
+        print(f"jaxspread simulate: error: {e}", file=sys.stderr)
+        return 2
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        parser.error(f"--out {out}: cannot create the directory ({e.strerror})")
+
+    n_save = args.n_save if args.n_save is not None else default_n_save(args.t_end)
+    batched = shifts is not None and len(shifts) > 1
+    max_steps = args.max_steps
+    if max_steps is None:
+        budget = batched_max_steps if batched else default_max_steps
+        max_steps = budget(model.name, args.t_end, n_save)
+    progress = progress_interval(model.name, args.t_end, n_save, max_steps)
+    defaults = Config()
+    config = Config(n_free=args.n_free if args.n_free is not None else defaults.n_free,
+                    max_steps=max_steps, progress=progress)
+    t_save = np.linspace(0.0, args.t_end, n_save)
+    what = f"{len(shifts)} site shifts in one vmap" if batched else "one run"
+    print(
+        f"jaxspread simulate: model {model.name}, µ = {float(params.mu):g} Pa·s, "
+        f"ρ_l = {float(params.rho_l):g} µm⁻², 0–{args.t_end:g} s ({n_save} saves), "
+        f"{what}; n_free = {config.n_free}, max_steps = {max_steps}; compiling…",
+        flush=True,
+    )
+    # A vmapped run pays for its whole (tight, default) step budget: retry once if it runs out.
+    traj, compile_s, run_s, config = run_batch(
+        params, model, t_save, config, batch_fields=("site_shift",) if batched else (),
+        retries=1 if batched and args.max_steps is None else 0,
+    )
+    max_steps = config.max_steps
+    code = int(np.max(traj.status))
+    text = STATUS_MESSAGES.get(code, f"status {code}")
+    if code:
+        text += f" (at t = {float(np.min(traj.fail_time)):.3f} s)"
+    uses_density = model.adhesion or model.name.startswith("discrete")
+    title = f"{model.name}, ρ_l = {float(params.rho_l):g} µm⁻²" if uses_density else model.name
+    files = write_outputs(out, traj, t_save, model, params, shifts, title)
+    cols = dict(_csv_columns(traj, t_save, model, shifts))
+    final_area = cols["contact_area_um2"][-1] if len(cols["time_s"]) else float("nan")
+    final_t = cols["time_s"][-1] if len(cols["time_s"]) else float("nan")
+    steps = np.asarray(traj.steps)
+    steps_text = f"{int(steps)}" if steps.ndim == 0 else f"{int(steps.min())}–{int(steps.max())}"
+    summary = {
+        "model": model.name,
+        "parameters": {k: np.asarray(getattr(params, k)).tolist() for k in _param_names()},
+        "config": {"n_free": config.n_free, "n_disk": config.n_disk, "max_steps": max_steps},
+        "t_end_s": args.t_end,
+        "n_save": n_save,
+        "site_shifts": None if shifts is None else shifts.tolist(),
+        "status": code,
+        "message": text,
+        "steps": steps.tolist(),
+        "volume_correction_max": float(np.max(traj.volume_correction)),
+        "final_time_s": float(final_t),
+        "final_contact_area_um2": float(final_area),
+        "compile_s": compile_s,
+        "run_s": run_s,
+        "files": files + ["summary.json"],
+    }
+    with open(out / "summary.json", "w") as fh:
+        json.dump(summary, fh, indent=2, ensure_ascii=False)
+    print(
+        f"done: {steps_text} steps, {compile_s:.1f} s compile + {run_s:.1f} s run; "
+        f"contact area {final_area:.2f} µm² at t = {final_t:g} s; status: {text}",
+        flush=True,
+    )
+    print(f"wrote {', '.join(files + ['summary.json'])} to {out}", flush=True)
+    if code:
+        hint = " (raise --max-steps)" if code == 3 else ""
+        print(f"jaxspread simulate: error: the run stopped early: {text}{hint}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _param_names():
+    from .params import names
+
+    return names()
+
+
+def _add_simulate(subparsers):
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate one model version; write trajectory.csv, shapes.npz, PNGs and a GIF",
+        description="Simulate the spreading of one cell (units: µm, s, Pa, mN/m, µm⁻²) and write "
+        "DIR/trajectory.csv, DIR/shapes.npz, DIR/summary.json, area.png, tension_protrusion.png, "
+        "shapes.png and spreading.gif. Exit status 1 if the run stopped early (what was "
+        "computed is still written), 2 for bad options.",
+    )
+    p.add_argument("--model", required=True, choices=SIM_MODELS, help="model version")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a parameter of jaxspread.Params (repeatable), e.g. --set s0=0.4; µ defaults to "
+        "the model's viscosity (200 Pa·s Brownian, 1660 Pa·s otherwise)",
+    )
+    p.add_argument("--density", type=float, metavar="RHO",
+                   help="ligand density ρ_l (µm⁻²; same as --set rho_l=RHO; default 1000)")
+    p.add_argument("--t-end", type=_positive_float, default=200.0, metavar="S",
+                   help="simulated time (s; default: %(default)g)")
+    p.add_argument("--n-save", type=_int_at_least(2), metavar="K",
+                   help="number of save times from 0 to --t-end, each a step boundary (default: "
+                   "one per second, at least 21 and at most 201)")
+    p.add_argument("--shifts", type=_int_at_least(1), metavar="K",
+                   help="discrete models: average over K lateral shifts of the ligand rings, "
+                   "site_shift = k/K, in one vmap")
+    p.add_argument("--max-steps", type=_int_at_least(1), metavar="N",
+                   help="step budget (length of the scan; default: 30 steps per simulated "
+                   "second, 100 for brownian, + 2 per save, at least 4000; with --shifts > 1 a "
+                   "tight estimate, doubled once if it runs out, since a vmapped run pays for "
+                   "every step of its budget)")
+    p.add_argument("--n-free", type=_int_at_least(8), metavar="N",
+                   help="free-surface elements (default: Config's 48)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (created if needed)")
+    p.set_defaults(handler=lambda args: _cmd_simulate(args, p))
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog="jaxspread",
@@ -514,6 +950,7 @@ def build_parser():
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_demo(subparsers)
+    _add_simulate(subparsers)
     return parser
 
 

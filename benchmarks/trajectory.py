@@ -1,0 +1,98 @@
+"""Compile time and wall time of whole spreading trajectories at the default Config.
+
+Cases: a 200 s protrusive-zipper trajectory and a 200 s discrete-adhesion trajectory
+(ρ_l = 1000 µm⁻², site_shift = 0), each with the model's viscosity and the default parameters,
+saved every second (201 save times; every save time is also a step boundary).
+
+compile_s is the time of `jax.jit(make_simulator(model, Config())).lower(...).compile()`;
+run_s is the median wall time of the compiled call (`jax.block_until_ready`) over `--repeats`
+calls (default 3); steps is the number of time steps the run took. Targets: ≤ 10 s each for
+compile and run, printed beside the measurements.
+
+Usage::
+
+    python benchmarks/trajectory.py [--repeats 3] [--json PATH]
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+T_END, N_SAVE = 200.0, 201
+CASES = (("protrusive", {}), ("discrete", {"rho_l": 1000.0}))
+TARGET_S = 10.0
+
+
+def measure(name, changes, repeats):
+    import jaxspread
+
+    model = jaxspread.get_model(name)
+    params = jaxspread.validate(jaxspread.Params(mu=model.viscosity).replace(**changes))
+    config = jaxspread.Config()
+    t_save = jnp.asarray(np.linspace(0.0, T_END, N_SAVE))
+    fn = jax.jit(jaxspread.make_simulator(model, config))
+    t0 = time.perf_counter()
+    compiled = fn.lower(params, t_save).compile()
+    compile_s = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        traj = jax.block_until_ready(compiled(params, t_save))
+        walls.append(time.perf_counter() - t0)
+    return {
+        "case": f"{name} {T_END:g} s" + "".join(f", {k} = {v:g}" for k, v in changes.items()),
+        "model": name,
+        "compile_s": round(compile_s, 2),
+        "run_s": round(statistics.median(walls), 2),
+        "run_s_all": [round(w, 2) for w in walls],
+        "steps": int(traj.steps),
+        "ms_per_step": round(1e3 * statistics.median(walls) / int(traj.steps), 2),
+        "status": traj.message(),
+        "final_contact_area_um2": round(float(traj.contact_area[-1]), 2),
+        "config": {"n_free": config.n_free, "n_disk": config.n_disk,
+                   "max_steps": config.max_steps},
+    }
+
+
+def main(argv=None):
+    jax.config.update("jax_enable_x64", True)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls (median; %(default)s)")
+    parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    args = parser.parse_args(argv)
+    from stokes_step import machine
+
+    info = machine()
+    print(f"# {info['processor']}, {info['nproc']} CPUs, jax {info['jax']} ({info['backend']}), "
+          f"load {info['loadavg_1_5_15']}", flush=True)
+    rows = []
+    for name, changes in CASES:
+        print(f"measuring {name} ({T_END:g} s, compile + {args.repeats} runs)…", flush=True)
+        rows.append(measure(name, changes, args.repeats))
+    head = ("case", "compile (s)", "target", "run (s)", "target", "steps", "ms/step", "status")
+    print()
+    print("| " + " | ".join(head) + " |")
+    print("|" + "|".join("---" for _ in head) + "|")
+    for r in rows:
+        ok_c = "≤ 10 ✓" if r["compile_s"] <= TARGET_S else "≤ 10 ✗"
+        ok_r = "≤ 10 ✓" if r["run_s"] <= TARGET_S else "≤ 10 ✗"
+        print(f"| {r['case']} | {r['compile_s']:.1f} | {ok_c} | {r['run_s']:.1f} | {ok_r} | "
+              f"{r['steps']} | {r['ms_per_step']:.1f} | {r['status']} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"machine": info, "target_s": TARGET_S, "results": rows}, fh, indent=2,
+                      ensure_ascii=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

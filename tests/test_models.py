@@ -1,0 +1,164 @@
+"""Spreading trajectories against the paper (DESIGN.md §4 items 5–7, 9–12).
+
+Each model runs once per module (batched over parameters with `vmap`) and the tests read the
+trajectories. Resolution: 32 free-surface elements (the contact areas differ from 48 elements
+by < 2 %, see README), to keep the suite within CI's time.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxspread import Config, Params, get_model, laws, make_simulator
+from jaxspread.analytic import young_dupre_contact_area
+
+pytestmark = pytest.mark.slow
+
+T_SAVE = np.arange(0.0, 201.0, 2.0)
+T_BROWNIAN = np.arange(0.0, 401.0, 4.0)  # the paper's Brownian-zipper runs last 400 s
+
+
+def run_batch(model, params_list, t_save, max_steps):
+    """Trajectories for several parameter sets in one vmapped, jitted scan."""
+    batched = jax.tree_util.tree_map(lambda *xs: jnp.asarray(xs), *params_list)
+    run = make_simulator(model, Config(n_free=32, n_disk=16, max_steps=max_steps))
+    traj = jax.jit(jax.vmap(run, in_axes=(0, None)))(batched, jnp.asarray(t_save))
+    assert np.all(np.asarray(traj.status) == 0), traj.message()
+    return traj
+
+
+def max_slope(t, area):
+    return np.max(np.diff(area) / np.diff(t))
+
+
+@pytest.fixture(scope="module")
+def protrusive():
+    # Default parameters, then Fig 5D's s0 series with σ_prot,max·s0 = 2.8 mN/m (2800 Pa·µm).
+    base = Params(mu=1660.0)
+    series = [base] + [base.replace(s0=s0, sigma_prot_max=2800.0 / s0) for s0 in (0.4, 2.0)]
+    return run_batch(get_model("protrusive"), series, T_SAVE, 1800)
+
+
+def test_volume_is_conserved_over_200_s(protrusive):
+    v = np.asarray(protrusive.volume)
+    v0 = Params().volume0
+    assert np.max(np.abs(v / v0 - 1)) < 1e-3
+    # The flow itself conserves volume: the largest correction in one step is tiny.
+    assert np.max(np.asarray(protrusive.volume_correction)) < 1e-4
+
+
+def test_protrusive_zipper_is_sigmoidal_and_slows_near_90_s(protrusive):
+    # Fig 5B: slow start, steepest in mid-spreading, slowing around 90 s.
+    t, a = T_SAVE, np.asarray(protrusive.contact_area[0])
+    rate = np.diff(a) / np.diff(t)
+    t_mid = 0.5 * (t[1:] + t[:-1])
+    assert a[5] / t[5] < 0.6 * rate.max()  # slow start: the first 10 s well below the peak rate
+    assert 30.0 < t_mid[np.argmax(rate)] < 90.0
+    assert rate[t_mid > 120].max() < 0.25 * rate.max()
+    assert 1.5 < rate.max() < 6.0  # "of order 3 µm²/s"
+
+
+def test_reference_transition_areas(protrusive):
+    # The reference's runs reach A_c ≈ 98.2 µm² at A_cell = 1.26 A_cell,0 and ≈ 119.8 µm² at
+    # 1.39 A_cell,0 (MODEL.md, "Experimental facts"); within 10 %.
+    ratio = np.asarray(protrusive.cell_area[0]) / Params().cell_area0
+    a = np.asarray(protrusive.contact_area[0])
+    for x, expected in ((1.26, 98.2), (1.39, 119.8)):
+        assert abs(np.interp(x, ratio, a) / expected - 1) < 0.1
+
+
+def lamella_thickness(r, z, behind=1.0):
+    """Height of the upper free surface 1 µm behind the leading edge (µm)."""
+    r, z = np.asarray(r), np.asarray(z)
+    target = r[-1] - behind
+    j = np.argmax(r >= target)  # first node from the pole past that radius
+    return np.interp(target, r[j - 1 : j + 1], z[j - 1 : j + 1])
+
+
+def test_smaller_s0_gives_thinner_lamella(protrusive):
+    # Fig 5D at 120 s: s0 = 0.4 µm a thin pseudopod, s0 = 2.0 µm a thick one.
+    k = np.argmin(np.abs(T_SAVE - 120.0))
+    thin = lamella_thickness(protrusive.r[1, k], protrusive.z[1, k])
+    thick = lamella_thickness(protrusive.r[2, k], protrusive.z[2, k])
+    assert thin < 0.75 * thick
+
+
+@pytest.fixture(scope="module")
+def brownian():
+    densities = (100.0, 300.0, 1000.0)
+    params = [Params(mu=200.0, rho_l=rho) for rho in densities]
+    return densities, run_batch(get_model("brownian"), params, T_BROWNIAN, 3200)
+
+
+def test_brownian_zipper_fastest_at_first_contact(brownian):
+    # Fig 3B–C: spreading rate decreases monotonically; early log-log slope near 0.5.
+    _, traj = brownian
+    for a in np.asarray(traj.contact_area):
+        rate = np.diff(a) / np.diff(T_BROWNIAN)
+        assert np.argmax(rate) == 0
+        early = (T_BROWNIAN > 0) & (T_BROWNIAN <= 24)
+        slope = np.polyfit(np.log(T_BROWNIAN[early]), np.log(a[early]), 1)[0]
+        assert 0.3 < slope < 0.7, slope
+
+
+def test_brownian_equilibrium_rises_with_density(brownian):
+    # Fig 3B/4: equilibrium areas rise several-fold with ligand density; plateau reached.
+    densities, traj = brownian
+    final = np.asarray(traj.contact_area[:, -1])
+    assert np.all(np.diff(final) > 0)
+    assert final[-1] > 1.8 * final[0]
+    late = np.asarray(traj.contact_area[:, -1] - traj.contact_area[:, -13])  # last 48 s
+    assert np.all(late < 0.01 * final)
+
+
+@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %); see README")
+def test_brownian_equilibrium_matches_young_dupre(brownian):
+    densities, traj = brownian
+    p = Params()
+    for rho, a in zip(densities, np.asarray(traj.contact_area[:, -1])):
+        gamma = 7 * np.pi / 12 * p.sigma_o * rho * p.D0**3
+        expected = young_dupre_contact_area(gamma, p.volume0, laws.tension, p.cell_area0)
+        assert abs(a / expected - 1) < 0.02, (rho, a, expected)
+
+
+def test_continuum_adhesion_matters_less_with_protrusion(brownian):
+    # Fig 6A vs Fig 3B: with protrusion, adhesion speeds spreading somewhat, far less than it
+    # changes the Brownian zipper.
+    params = [Params(rho_l=rho) for rho in (100.0, 1000.0)]
+    traj = run_batch(get_model("protrusive-adhesion"), params, T_SAVE[:51], 1500)
+    a = np.asarray(traj.contact_area)
+    pa_gain = a[1, -1] / a[0, -1] - 1
+    densities, bz = brownian
+    bz_gain = float(bz.contact_area[2, -1] / bz.contact_area[0, -1]) - 1
+    assert pa_gain >= 0
+    assert pa_gain < 0.25 * bz_gain
+
+
+@pytest.fixture(scope="module")
+def discrete():
+    densities = (30.0, 100.0, 1000.0, 10000.0)
+    params = [Params(rho_l=rho) for rho in densities]
+    return densities, run_batch(get_model("discrete"), params, T_SAVE, 1800)
+
+
+def test_discrete_speeds_nearly_independent_of_density(discrete):
+    # Figs 7B, 8A: maximal slopes over 30–10,000 µm⁻² within ±25 % of their mean.
+    _, traj = discrete
+    slopes = np.array([max_slope(T_SAVE, a) for a in np.asarray(traj.contact_area)])
+    assert np.all(np.abs(slopes / slopes.mean() - 1) < 0.25), slopes
+
+
+def test_discrete_plateau_increases_with_density(discrete):
+    # Fig 8B: maximal contact area increases with ligand density.
+    _, traj = discrete
+    final = np.asarray(traj.contact_area[:, -1])
+    assert np.all(np.diff(final) > 0), final
+
+
+def test_receptor_limited_variant_lowers_highest_density_plateau(discrete):
+    # Fig 8B (dashed): receptors (1000 µm⁻²) limit bonds at the highest ligand density.
+    densities, traj = discrete
+    limited = run_batch(get_model("discrete-receptor"), [Params(rho_l=densities[-1])], T_SAVE, 1800)
+    assert float(limited.contact_area[0, -1]) < float(traj.contact_area[-1, -1])

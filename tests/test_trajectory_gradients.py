@@ -1,0 +1,53 @@
+"""Gradients of a trajectory loss against central finite differences (float64, DESIGN.md §4.8).
+
+A fixed time step (Courant and stability limits far above it) keeps the time grid identical
+between the perturbed runs, so finite differences see only the parameters' effect.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxspread import Config, Params, get_model, make_simulator
+
+def make_loss(model_name, names, base, dt, t_end):
+    # Steps well inside the Courant limit of each model, but set by `dt` alone.
+    config = Config(n_free=24, n_disk=12, courant=1e6, stability=1e6, dt_max=dt, max_steps=int(round(t_end / dt)) + 5)
+    run = make_simulator(get_model(model_name), config)
+    t_save = jnp.linspace(0.0, t_end, 4)
+
+    def loss(theta):
+        params = base.replace(**{n: theta[i] for i, n in enumerate(names)})
+        traj = run(params, t_save)
+        return jnp.sum(traj.contact_area * jnp.arange(1.0, 5.0)) + 10.0 * traj.tension[-1]
+
+    return loss
+
+
+CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
+    ("protrusive", ("s0", "sigma_prot_max", "mu"), Params(), (0.8, 3529.0, 1660.0), 0.05, 3.0, (1e-5,) * 3),
+    ("brownian", ("rho_l", "sigma_o", "D0"), Params(mu=200.0, rho_l=300.0), (300.0, 368.5, 0.05), 0.005, 0.3, (1e-6,) * 3),
+    # The sharp bond rule (width 0.2 nm) makes the loss wrinkle on relative scales ~1e-5 in
+    # σ_prot,max and ρ_l: finite differences need steps below that (t0 barely moves the loss,
+    # so its step is limited by rounding instead).
+    ("discrete", ("t0", "sigma_prot_max", "rho_l"), Params(), (66.0, 3529.0, 1000.0), 0.05, 3.0, (1e-5, 1e-7, 1e-7)),
+]
+
+
+@pytest.mark.parametrize("model_name, names, base, x0, dt, t_end, rel_step", CASES, ids=[c[0] for c in CASES])
+def test_trajectory_gradients_match_finite_differences(model_name, names, base, x0, dt, t_end, rel_step):
+    loss = jax.jit(make_loss(model_name, names, base, dt, t_end))
+    x0 = jnp.asarray(x0)
+    rev = jax.jit(jax.grad(make_loss(model_name, names, base, dt, t_end)))(x0)
+    fwd = jax.jit(jax.jacfwd(make_loss(model_name, names, base, dt, t_end)))(x0)
+    assert np.all(np.isfinite(rev)) and np.all(np.isfinite(fwd))
+    for i in range(len(names)):
+        # Small steps: each step's contact advance has kinks (onset of a dip, a new bond) that a
+        # large finite-difference step straddles.
+        h = rel_step[i] * float(x0[i])
+        e = jnp.zeros_like(x0).at[i].set(h)
+        fd = (float(loss(x0 + e)) - float(loss(x0 - e))) / (2 * h)
+        scale = max(abs(fd), 1e-8 * abs(float(loss(x0))) / float(x0[i]))
+        assert abs(float(rev[i]) - fd) < 1e-4 * scale, (names[i], float(rev[i]), fd)
+        assert abs(float(fwd[i]) - fd) < 1e-4 * scale, (names[i], float(fwd[i]), fd)

@@ -104,16 +104,7 @@ def exact_flow_mixed(n):
 def relaxation_rate(n_mode, eps, n_nodes, t_end=0.8):
     """Measured decay rate of P_n on a drop of radius 1, τ = µ = 1 (as tests/test_relaxation.py)."""
     dt = 0.05 * min(1.0, 128 / n_nodes)  # keep RK4 stable on the finest spacing
-    steps = round(t_end / dt)
-    b = stokes.DropBoundary(n_nodes)
-    step = drop.relaxation_stepper(b, 1.0, 1.0, dt)
-    r, z = drop.perturbed_drop(b, 1.0, n_mode, eps)
-    amps = [drop.mode_amplitude(r, z, n_mode)]
-    for _ in range(steps):
-        r, z = step(r, z)
-        amps.append(drop.mode_amplitude(r, z, n_mode))
-    t = dt * np.arange(steps + 1)
-    return float(-np.polyfit(t, np.log(np.abs(amps)), 1)[0])
+    return drop.relaxation_rate(n_mode, eps, n_nodes, dt, round(t_end / dt))
 
 
 def lamb_errors(n):

@@ -55,3 +55,19 @@ def perturbed_drop(boundary: stokes.DropBoundary, radius, n, eps):
     coeffs = [0] * n + [1]
     r, z = geo.drop_nodes(seg.basis, lambda p: radius * (1.0 + eps * legendre.legval(np.cos(p), coeffs)))
     return geo.redistribute(seg, r, z)
+
+
+def relaxation_rate(n_mode, eps, n_nodes, dt, steps):
+    """Decay rate of P_n measured by integrating a drop of radius 1 (τ = µ = 1) in time.
+
+    The rate is the slope of ln|amplitude| against time over `steps` RK4 steps of `dt`.
+    """
+    b = stokes.DropBoundary(n_nodes)
+    step = relaxation_stepper(b, 1.0, 1.0, dt)
+    r, z = perturbed_drop(b, 1.0, n_mode, eps)
+    amps = [mode_amplitude(r, z, n_mode)]
+    for _ in range(steps):
+        r, z = step(r, z)
+        amps.append(mode_amplitude(r, z, n_mode))
+    t = dt * np.arange(steps + 1)
+    return float(-np.polyfit(t, np.log(np.abs(amps)), 1)[0])

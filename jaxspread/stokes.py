@@ -180,9 +180,7 @@ def operators(boundary: Boundary, positions) -> Operators:
         fr = geo.frame(seg, q.mats, r, z)
         wj = q.weights * fr.jac
         kern, _ = _kernels(r0[:, None], z0[:, None], _row(fr))
-        # The barrier materializes the kernel table once: without it XLA fuses the (costly)
-        # elementwise kernel evaluation into each of its consumers and recomputes it.
-        kern = jax.lax.optimization_barrier(jnp.stack(_flatten(kern)) * wj[None, None, :])  # (9, P, Q)
+        kern = jnp.stack(_flatten(kern)) * wj[None, None, :]  # (9, P, Q)
         # Log subtraction on the panels next to each collocation point ...
         pp, pg = q.pair_point, q.pair_gauss
         frg = geo.Frame(*(getattr(fr, f)[pg] for f in _FIELDS))
@@ -283,7 +281,7 @@ def solve_mixed(boundary: SubstrateBoundary, r, z, traction, mu, disk_velocity=N
     n = boundary.segments[0].n
     P = boundary.n_points
     rd, zd = boundary.disk_nodes(r[-1])
-    ops = jax.lax.optimization_barrier(operators(boundary, [(r, z), (rd, zd)]))
+    ops = operators(boundary, [(r, z), (rd, zd)])
     scale = jnp.sqrt(jnp.sum(r * r) / r.shape[0])  # a length, for conditioning
     rows = boundary.rows
     u_cols = boundary.point_cols(np.arange(n))  # free points except the contact line

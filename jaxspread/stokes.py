@@ -258,10 +258,6 @@ def _split(v):
     return v[:n], v[n:]
 
 
-def _restrict_rows(boundary, mat):
-    return mat[boundary.rows]
-
-
 def solve_mixed(boundary: SubstrateBoundary, r, z, traction, mu, disk_velocity=None):
     """Velocity of a cell on a no-slip substrate (Eqs 2–4, 9).
 
@@ -341,7 +337,6 @@ def solve_velocity(boundary: DropBoundary, r, z, velocity, mu, exterior=False, n
     P = boundary.n_points
     ops = operators(boundary, [(r, z)])
     rows = boundary.rows
-    cols = boundary.point_cols(np.arange(P))
     seg_cols = boundary.seg_cols(0)
     u = _stack(*velocity)
     rhs = ops.double @ u
@@ -355,6 +350,5 @@ def solve_velocity(boundary: DropBoundary, r, z, velocity, mu, exterior=False, n
     v = _stack(nr, nz)[rows]
     big = jnp.block([[a, v[:, None]], [c[None, :], jnp.zeros((1, 1))]])
     x = jnp.linalg.solve(big, jnp.concatenate([rhs[rows], jnp.asarray(normal_force)[None]]))
-    f = jnp.zeros(2 * (P)).at[seg_cols].set(x[:-1])
-    del cols
+    f = jnp.zeros(2 * P).at[seg_cols].set(x[:-1])
     return _split(f)

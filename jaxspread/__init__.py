@@ -21,3 +21,6 @@ from .timeloop import Config as Config  # noqa: E402
 from .timeloop import Trajectory as Trajectory  # noqa: E402
 from .timeloop import make_simulator as make_simulator  # noqa: E402
 from .timeloop import simulate as simulate  # noqa: E402
+from .batch import broadcast_params as broadcast_params  # noqa: E402
+from .batch import simulate_batch as simulate_batch  # noqa: E402
+from .batch import stack_params as stack_params  # noqa: E402

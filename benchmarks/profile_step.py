@@ -159,7 +159,7 @@ def main(argv=None):
           f"{sizes['points']} collocation points, {sizes['unknowns']} unknowns, Gauss points per "
           f"segment {sizes['gauss_points']}", flush=True)
     rows = []
-    print("\n| stage | compile (s) | median (ms) | min (ms) |\n|---|---:|---:|---:|")
+    print("\n| stage | compile (s; 0: compiled during setup) | median (ms) | min (ms) |\n|---|---:|---:|---:|")
     for name, fn, fargs, per in todo:
         reps = max(3, args.repeats // per) if per > 1 else args.repeats
         c, med, mn = _time(fn, fargs, reps)

@@ -2,7 +2,8 @@
 
 Both rules look at the advected free surface near the contact line, on a fine grid of the
 curve's own spectral parameter θ (θ = 0 at the contact line, increasing toward the pole), and
-return the parameter θ_c of the new contact line on that curve and the new contact radius R_c.
+return the parameter θ_c of the new contact line on that curve, the new contact radius R_c, the
+rule's memory and a flag that is False if the rule could not be applied faithfully.
 The free surface is then re-anchored (`geometry.redistribute(end_theta=θ_c)`) and its last
 node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decreases.
 
@@ -113,20 +114,31 @@ class ContinuumContact(eqx.Module):
         root = _refine_root(height, jnp.where(dipped, lo, 0.0), jnp.where(dipped, hi, theta[1]))
         theta_c = jnp.where(dipped, root, 0.0)
         r_c, _ = geo.evaluate(seg, coeffs, jnp.reshape(theta_c, (1,)))
-        return theta_c, jnp.maximum(r_c[0], r[-1]), memory
+        return theta_c, jnp.maximum(r_c[0], r[-1]), memory, jnp.asarray(True)
 
 
 class DiscreteContact(eqx.Module):
-    """Bonds to discrete ligand rings (Eq 12), soft with width `bond_width` (µm)."""
+    """Bonds to discrete ligand rings (Eq 12), soft with width `bond_width` (µm).
+
+    Only the rings in a window of radial length `window` (µm) from the current contact line are
+    tested in a step (a site farther out lies higher than d_thresh under any realistic contact
+    angle: 1 µm at 1.5° is 26 nm). If the outermost ring of the window starts to bond, the step
+    reports it (`update`'s flag; the trajectory's status 4) instead of silently missing sites.
+    """
 
     bond_width: float = 2e-4
     max_radius: float = eqx.field(static=True, default=14.0)
     max_density: float = eqx.field(static=True, default=25000.0)
     receptor_limited: bool = eqx.field(static=True, default=False)
+    window: float = eqx.field(static=True, default=1.0)
 
     @property
     def n_sites(self):
         return int(np.ceil(self.max_radius * np.sqrt(self.max_density))) + 2
+
+    @property
+    def n_window(self):
+        return min(self.n_sites, int(np.ceil(self.window * np.sqrt(self.max_density))) + 2)
 
     def spacing(self, params):
         from .laws import effective_site_density
@@ -156,7 +168,13 @@ class DiscreteContact(eqx.Module):
         coeffs = geo.coefficients(seg, r, z)
         theta = jnp.asarray(_near_contact_grid(seg))
         rf, zf = geo.evaluate(seg, coeffs, theta)
-        radii = self.radii(params)
+        all_radii = self.radii(params)
+        spacing = self.spacing(params)
+        # The window of rings tested in this step starts just inside the contact line.
+        first = jnp.floor(jax.lax.stop_gradient(r[-1] / spacing - params.site_shift)).astype(int) - 1
+        first = jnp.clip(first, 0, self.n_sites - self.n_window)
+        radii = jax.lax.dynamic_slice(all_radii, (first,), (self.n_window,))
+        old = jax.lax.dynamic_slice(bonds, (first,), (self.n_window,))
         # Height of the membrane passing over each ring: invert r(θ) on the monotone
         # (overhanging) part of the near-contact curve; rings it does not reach get +∞.
         rmono = jax.lax.cummax(jax.lax.stop_gradient(rf))
@@ -176,8 +194,9 @@ class DiscreteContact(eqx.Module):
         d_thresh = bond_threshold(tension, cell_area, params.kBT, params.kappa_b)
         candidate = reached & beyond
         b = jnp.where(candidate, jax.nn.sigmoid((d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width), 0.0)
-        bonds = jnp.maximum(bonds, b)
-        r_c = self.contact_radius(bonds, radii, params.contact_radius0)
+        bonds = jax.lax.dynamic_update_slice(bonds, jnp.maximum(old, b), (first,))
+        inside = (b[-1] < 1e-3) | (first + self.n_window >= self.n_sites)
+        r_c = self.contact_radius(bonds, all_radii, params.contact_radius0)
         r_c = jnp.maximum(r_c, r[-1])
         # Parameter of the new contact line on the curve: where the membrane passes over R_c.
         i_c = jnp.clip(jnp.searchsorted(rmono, jax.lax.stop_gradient(r_c)), 1, _GRID - 1)
@@ -187,7 +206,7 @@ class DiscreteContact(eqx.Module):
         drc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)), deriv=1)
         theta_c = tc0 - (rc_t[0] - r_c) / jnp.where(jnp.abs(drc_t[0]) > 1e-12, drc_t[0], 1.0)
         theta_c = jnp.where(r_c > r[-1] + 1e-12, jnp.maximum(theta_c, 0.0), 0.0)
-        return theta_c, r_c, bonds
+        return theta_c, r_c, bonds, inside
 
     def bound_count(self, bonds, params):
         return jnp.sum(bonds * (self.radii(params) > 0))

@@ -40,6 +40,7 @@ STATUS_MESSAGES = {
     1: "non-finite values in a step",
     2: "invalid contour (node left the half-plane or crossed far below the substrate)",
     3: "step budget (max_steps) exhausted before the last save time",
+    4: "bonds reached the edge of the discrete contact rule's ring window (raise DiscreteContact.window)",
 }
 
 
@@ -215,7 +216,7 @@ def make_simulator(model, config=Config()):
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
-        theta_c, r_c, memory = model.contact.update(seg, r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
+        theta_c, r_c, memory, rule_ok = model.contact.update(seg, r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
         r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
         r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)
 
@@ -241,7 +242,7 @@ def make_simulator(model, config=Config()):
         next_save = state.next_save + arrived.astype(int)
         finite = jnp.all(jnp.isfinite(r3)) & jnp.all(jnp.isfinite(z3)) & jnp.isfinite(dt)
         valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
-        status = jnp.where(finite, jnp.where(valid, 0, 2), 1)
+        status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, 0, 4), 2), 1)
         ok = status == 0
         new_state = State(t, r3, z3, memory, area_trans, activity, next_save, jnp.zeros((), int), t, state.steps + 1)
         failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time), state, (status, state.t))

@@ -1,0 +1,93 @@
+"""The bundled example data set: synthetic RICM-like contact-area curves, and how it was made.
+
+`example_data_path()` is the CSV shipped with the package (`fitting/example_data.csv`);
+`python -m fitting.example` regenerates it exactly (fixed seed). It is synthetic: no microscope
+was involved. Recipe (all in `make_example`):
+
+- model: the discrete protrusive zipper (`jaxspread.get_model("discrete")`) at 24 + 12 elements
+  (finer than the fit's default, so a fit sees a small model error, as with real data);
+- four IgG densities, 100, 300, 1000 and 3000 molecules/µm², five cells each;
+- cell-to-cell variability: each cell's s0, σ_prot,max and t0 are the defaults (0.8 µm, 3529 Pa,
+  66 s) times log-normal factors (sd of the log 0.1, 0.1 and 0.2), its diameter d0 = 8.5 µm
+  times a normal factor (sd 0.04);
+- frames every 2 s, from 4–16 s before contact until 150–200 s after it; before contact the
+  contact area is 0;
+- each cell's clock starts at an arbitrary time: contact happens 16–60 s after its t = 0;
+- measurement noise: Gaussian, σ² = (1.5 µm²)² + (0.03·A)², areas clipped at 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+from .data import Curve, CurveSet, write_curves
+
+__all__ = ["DENSITIES", "example_data_path", "make_example"]
+
+DENSITIES = (100.0, 300.0, 1000.0, 3000.0)
+CELLS_PER_DENSITY = 5
+SEED = 20221208
+
+
+def example_data_path() -> str:
+    """Path of the bundled example CSV."""
+    return os.path.join(os.path.dirname(__file__), "example_data.csv")
+
+
+def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progress=True) -> CurveSet:
+    """Simulate the example cells (one `vmap`) and sample them like RICM movies."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxspread import Config, Params, get_model, make_simulator
+
+    rng = np.random.default_rng(seed)
+    n = len(densities) * cells
+    rho = np.repeat(np.asarray(densities, float), cells)
+    base = Params()
+    params = jax.tree_util.tree_map(lambda v: jnp.full(n, v, dtype=float), base).replace(
+        rho_l=jnp.asarray(rho),
+        s0=jnp.asarray(base.s0 * np.exp(0.1 * rng.standard_normal(n))),
+        sigma_prot_max=jnp.asarray(base.sigma_prot_max * np.exp(0.1 * rng.standard_normal(n))),
+        t0=jnp.asarray(base.t0 * np.exp(0.2 * rng.standard_normal(n))),
+        d0=jnp.asarray(base.d0 * (1.0 + 0.04 * rng.standard_normal(n))),
+        site_shift=jnp.asarray(rng.uniform(0.0, 1.0, n)),
+    )
+    t_model = np.arange(0.0, 201.0, 1.0)
+    run = make_simulator(get_model("discrete"), Config(n_free=24, n_disk=12, max_steps=2500))
+    if progress:
+        print(f"simulating {n} example cells ...", flush=True)
+    traj = jax.jit(jax.vmap(run, in_axes=(0, None)))(params, jnp.asarray(t_model))
+    if np.any(np.asarray(traj.status) != 0):
+        raise RuntimeError(f"example simulation failed: status {np.asarray(traj.status).tolist()}")
+    areas = np.asarray(traj.contact_area)
+    curves = []
+    for i in range(n):
+        before, after = rng.uniform(4.0, 16.0), rng.uniform(150.0, 200.0)
+        onset = rng.uniform(16.0, 60.0)
+        tau = np.arange(-before, after, 2.0)
+        true = np.where(tau < 0.0, 0.0, np.interp(tau, t_model, areas[i]))
+        sigma = np.sqrt(1.5**2 + (0.03 * true) ** 2)
+        area = np.maximum(true + sigma * rng.standard_normal(tau.size), 0.0)
+        cell = f"d{int(rho[i])}_c{i % cells + 1}"
+        curves.append(Curve(cell, rho[i], np.round(tau + onset, 3), np.round(area, 3)))
+    return CurveSet(tuple(curves))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Regenerate the bundled synthetic example data.")
+    parser.add_argument("--out", default=example_data_path())
+    args = parser.parse_args(argv)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    curves = make_example()
+    write_curves(args.out, curves)
+    print(f"wrote {args.out}: {len(curves)} cells, {sum(c.t.size for c in curves)} rows")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""The notebooks in notebooks/ run top to bottom without error, in their fast mode (nbclient).
+
+Each notebook asserts on what it computes, so an error here is either a broken cell or a failed
+physical check. Fast mode (`JAXSPREAD_FAST=1`) uses coarse grids, short runs and few samples;
+the kernel is the venv's own `python3`, working in a temporary folder. The notebooks are kept in
+the repository without outputs, which is checked too.
+"""
+
+import os
+import pathlib
+import time
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOK_DIR = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
+CELL_TIMEOUT_S = 300
+NOTEBOOK_TIMEOUT_S = 420  # measured fast-mode times are in the report and README; this is a ceiling
+
+
+@pytest.fixture(scope="session")
+def compilation_cache(tmp_path_factory):
+    """A persistent XLA compilation cache shared by the notebooks of one test session.
+
+    Notebooks 02 and 06 fit the same model to the same fast-mode data, so the second reuses the
+    first's executables; a cache directory set by the user (JAX_COMPILATION_CACHE_DIR) is kept,
+    which makes reruns much faster (a compile of ~30 s becomes ~3 s).
+    """
+    return os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(tmp_path_factory.mktemp("jax_cache"))
+
+
+def test_notebooks_exist():
+    assert len(NOTEBOOKS) >= 1, f"no notebooks in {NOTEBOOK_DIR}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_is_stored_without_outputs(path):
+    nb = nbformat.read(path, as_version=4)
+    dirty = [i for i, c in enumerate(nb.cells) if c.cell_type == "code" and (c.outputs or c.execution_count)]
+    assert not dirty, f"{path.name}: cells {dirty} hold outputs (strip them before committing)"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch, compilation_cache):
+    # The kernel inherits this process's environment.
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", compilation_cache)
+    monkeypatch.setenv("JAXSPREAD_FAST", "1")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(
+        nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    )
+    start = time.perf_counter()
+    client.execute()  # raises CellExecutionError (with the cell and traceback) on any error
+    elapsed = time.perf_counter() - start
+    print(f"{path.name}: {elapsed:.1f} s")
+    assert elapsed < NOTEBOOK_TIMEOUT_S, f"{path.name} took {elapsed:.0f} s in fast mode"

@@ -31,7 +31,6 @@ Usage::
 """
 
 import argparse
-import contextlib
 import json
 import math
 import os
@@ -136,28 +135,6 @@ def gradients(t_end, repeats, log):
     return out, compiled, (loss, x0)
 
 
-@contextlib.contextmanager
-def _without_checkpoint():
-    """Trace the simulator with `jax.checkpoint` replaced by the identity (benchmark only).
-
-    `timeloop` has no switch for its `jax.checkpoint` yet; until `Config` has one
-    (`checkpoint: bool = True`, static), this swaps the `jax` name that `timeloop` looks up at
-    trace time for a proxy whose `checkpoint` does nothing. Only tracing inside the block sees it.
-    """
-    from jaxspread import timeloop
-
-    class _Proxy:
-        def __getattr__(self, name):
-            return (lambda f, **_: f) if name == "checkpoint" else getattr(jax, name)
-
-    saved = timeloop.jax
-    timeloop.jax = _Proxy()
-    try:
-        yield
-    finally:
-        timeloop.jax = saved
-
-
 def memory(t_end, compiled, log):
     import jaxspread
 
@@ -170,17 +147,8 @@ def memory(t_end, compiled, log):
            "forward": _memory(compiled["forward"]),
            "grad_checkpointed": _memory(compiled["grad"])}
     log("memory: compiling grad without jax.checkpoint (memory analysis only, not run)")
-    fields = getattr(jaxspread.Config, "__dataclass_fields__", {})
-    if "checkpoint" in fields:
-        loss, x0 = _loss_fn(jaxspread.Config(checkpoint=False), t_end)
-        out["grad_no_checkpoint"] = _memory(jax.jit(jax.grad(loss)).lower(x0).compile())
-        out["no_checkpoint_via"] = "Config(checkpoint=False)"
-    else:
-        loss, x0 = _loss_fn(jaxspread.Config(), t_end)
-        with _without_checkpoint():
-            lowered = jax.jit(jax.grad(loss)).lower(x0)
-        out["grad_no_checkpoint"] = _memory(lowered.compile())
-        out["no_checkpoint_via"] = "benchmark proxy for jax.checkpoint (timeloop has no flag)"
+    loss, x0 = _loss_fn(jaxspread.Config(checkpoint=False), t_end)
+    out["grad_no_checkpoint"] = _memory(jax.jit(jax.grad(loss)).lower(x0).compile())
     return out
 
 

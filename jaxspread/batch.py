@@ -23,7 +23,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .params import Params, names, validate
-from .timeloop import Config, make_simulator
+from .timeloop import Config, check_save_times, make_simulator
 
 BATCH_AXIS = "batch"
 
@@ -137,11 +137,7 @@ def simulate_batch(params_batch, model, t_save, config: Config = Config(), devic
     """
     n = batch_size(params_batch)
     validate(params_batch)
-    t_save = np.asarray(t_save, dtype=float)
-    if t_save.ndim != 1 or t_save.size == 0 or not np.all(np.isfinite(t_save)):
-        raise ValueError("t_save must be a non-empty 1-D array of finite times (s)")
-    if t_save[0] < 0 or np.any(np.diff(t_save) <= 0):
-        raise ValueError("t_save must be non-negative and strictly increasing")
+    t_save = check_save_times(t_save)
     mesh = batch_mesh(devices)
     n_dev = mesh.devices.size
     padded = -(-n // n_dev) * n_dev

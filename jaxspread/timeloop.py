@@ -53,6 +53,8 @@ class Config(eqx.Module):
     - `stability`: multiplier of µ·h_min/τ for the explicit capillary stability limit.
     - `dt_max`: largest step (s). `max_steps`: length of the scan (step budget).
     - `progress`: print the simulated time every `progress` steps (0: silent).
+    - `checkpoint`: rematerialize each step in reverse mode (`jax.checkpoint`): reverse-mode
+      memory then holds one small state per step instead of every intermediate of every step.
     """
 
     n_free: int = eqx.field(static=True, default=48)
@@ -63,6 +65,7 @@ class Config(eqx.Module):
     dt_max: float = eqx.field(static=True, default=1.0)
     max_steps: int = eqx.field(static=True, default=4000)
     progress: int = eqx.field(static=True, default=0)
+    checkpoint: bool = eqx.field(static=True, default=True)
 
 
 class State(eqx.Module):
@@ -272,7 +275,6 @@ def make_simulator(model, config=Config()):
                                        "saved": jnp.where(starts_at_zero, 0, -1)})
         n_save = t_save.shape[0]
 
-        @jax.checkpoint
         def body(state, _):
             active = (state.status == 0) & (state.next_save < n_save)
             # Clamp the save index so that the (unused) active branch stays in range.
@@ -290,7 +292,8 @@ def make_simulator(model, config=Config()):
                 )
             return state, record(state, params, extra)
 
-        final, ys = jax.lax.scan(body, state, None, length=config.max_steps)
+        step = jax.checkpoint(body) if config.checkpoint else body
+        final, ys = jax.lax.scan(step, state, None, length=config.max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         saved = ys["saved"]
         idx = jax.vmap(lambda k: jnp.argmax(saved == k))(jnp.arange(n_save))
@@ -334,9 +337,14 @@ def simulate(params: Params, model, t_save, config: Config = Config()):
     `make_simulator` with `jax.vmap`.
     """
     validate(params)
+    return _run(params, model, jnp.asarray(check_save_times(t_save)), config)
+
+
+def check_save_times(t_save):
+    """`t_save` as a float array, or a `ValueError` saying what is wrong with it."""
     t_save = np.asarray(t_save, dtype=float)
     if t_save.ndim != 1 or t_save.size == 0 or not np.all(np.isfinite(t_save)):
         raise ValueError("t_save must be a non-empty 1-D array of finite times (s)")
     if t_save[0] < 0 or np.any(np.diff(t_save) <= 0):
         raise ValueError("t_save must be non-negative and strictly increasing")
-    return _run(params, model, jnp.asarray(t_save), config)
+    return t_save

@@ -19,10 +19,11 @@ are a batch of `Params` whose batched fields are arrays.
   is a tight estimate from measured step counts, doubled once if it runs out.
 - `--batch loop`: the same jitted simulator called once per member (one compile; the
   parameters are traced arguments), each member paying only for its own steps.
-- `--batch auto` (default): vmap, except on a CPU backend for Fig 3B, whose members' step counts
-  differ ~25× (the Brownian zipper at 10⁴ µm⁻² needs ~30,000 steps for 400 s, at 100 µm⁻² ~1,200):
-  there a vmap costs ~3× a loop. On a CPU a vmap costs the same per member-step as single runs
-  (measured: 11–14 ms either way on 2 cores), so vmap is there for accelerators and for one compile.
+- `--batch auto` (default): loop on a CPU backend, vmap otherwise. On a CPU a vmap costs the same
+  per member-step as single runs (measured: 11–14 ms either way on 2 cores), so it can only lose:
+  ~3× for Fig 3B, whose members' step counts differ ~25× (the Brownian zipper at 10⁴ µm⁻² needs
+  ~30,000 steps for 400 s, at 100 µm⁻² ~1,200), ~1.5× for 6A and 7B. vmap is there for
+  accelerators and for one compile.
 
 `--fast`: 30 s runs, two densities (two shifts for 7B), shapes at 30 s: a check that everything
 works (a few minutes); it prints an estimate of the full run's time from its own per-step cost.
@@ -175,7 +176,7 @@ def _density_label(rho):
 
 
 def plot_3b(path, t_save, traj, densities, young_dupre):
-    fig = _figure()
+    fig = _figure((8.0, 4.4))
     ax = fig.subplots()
     area = _masked_area(traj, t_save)
     for i, rho in enumerate(densities):
@@ -188,7 +189,8 @@ def plot_3b(path, t_save, traj, densities, young_dupre):
     ax.set_xlim(0, t_save[-1])
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    # Outside the axes: inside, it would hide the low-density plateaus and their dashed lines.
+    fig.legend(fontsize=8, loc="outside right center")
     fig.savefig(path, dpi=120)
 
 
@@ -321,7 +323,7 @@ def main(argv=None):
     def mode_for(fig):
         if args.batch != "auto":
             return args.batch
-        return "loop" if (fig == "3B" and backend == "cpu") else "vmap"
+        return "loop" if backend == "cpu" else "vmap"
 
     _log(f"figures {', '.join(only)} → {out} ({'fast' if args.fast else 'full'}; backend "
          f"{backend}, {jax.device_count()} device(s))")
@@ -348,13 +350,16 @@ def main(argv=None):
         # s0 values of 5D at σ_prot,max = 2800 Pa·µm / s0.
         model = jaxspread.get_model("protrusive")
         t_save = _save_times(t_other, spacing)
-        s0 = (0.8,) + S0_VALUES
+        # Without 5D only the default member is needed (6A's dashed curve or 5B).
+        s0_series = S0_VALUES if "5D" in only else ()
+        label_5b = "5B+5D" if "5D" in only else "5B"
+        s0 = (0.8,) + s0_series
         sigma = (jaxspread.Params().sigma_prot_max,)
-        sigma += tuple(PROTRUSION_TIMES_S0 / s for s in S0_VALUES)
+        sigma += tuple(PROTRUSION_TIMES_S0 / s for s in s0_series)
         params = jaxspread.Params(mu=model.viscosity, s0=jnp.asarray(s0),
                                   sigma_prot_max=jnp.asarray(sigma))
         traj, info = run_members(model, params, ["s0", "sigma_prot_max"], t_save,
-                                 mode_for("5B"), "5B+5D")
+                                 mode_for("5B"), label_5b)
         area = _masked_area(traj, t_save)
         area_5b, t_5b = area[0], t_save
         if "5B" in only:
@@ -370,7 +375,7 @@ def main(argv=None):
         info["final_area_um2"] = np.round(area[:, -1], 2).tolist()
         info["shape_time_s"] = float(t_save[k])
         info["height_at_shape_time_um"] = np.round(np.asarray(traj.z)[:, k, 0], 3).tolist()
-        report["figures"]["5B+5D"] = info
+        report["figures"][label_5b] = info
         failed |= any(info["status"])
 
     if "6A" in only:
@@ -404,6 +409,15 @@ def main(argv=None):
     report["wall_s"] = round(wall, 1)
     if args.fast:
         report["full_run_estimate_s"] = round(_estimate_full(report), 0)
+    previous = out / "figures.json"
+    if previous.exists() and not args.fast:
+        # Keep the entries of figures not regenerated in this run (e.g. --only 3B).
+        try:
+            earlier = json.loads(previous.read_text())
+        except (OSError, ValueError):
+            earlier = {}
+        if not earlier.get("fast", True):
+            report["figures"] = {**earlier.get("figures", {}), **report["figures"]}
     with open(out / "figures.json", "w") as fh:
         json.dump(report, fh, indent=2, ensure_ascii=False)
     for path in sorted(out.glob("fig*.png")):

@@ -2,7 +2,8 @@
 
 Subcommands (DESIGN.md §5); each is one `_add_<name>` function that registers its parser and
 its handler:
-- `demo`: the Stokes-solver demonstration (below).
+- `demo`, `fit`: the main job on the bundled example data, and model fits (`fitting.cli`).
+- `solver-demo`: the Stokes-solver demonstration (below).
 - `simulate`: one model version with chosen parameters (`--set name=value`, `--density RHO`,
   µ = the model's viscosity unless set), to `--t-end` seconds; for the discrete models
   `--shifts K` averages K lateral shifts of the ligand rings (site_shift = k/K) in one `vmap`.
@@ -11,9 +12,8 @@ its handler:
   contact_area_um2_shift<k> with shifts), `shapes.npz` (t, r, z; pole first), `summary.json`,
   `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif`. Exit status 2 for bad
   options (one line naming the problem), 1 if the run stopped early (what it reached is written).
-- `fit` is added here when the fitting layer exists.
 
-`jaxspread demo [--out DIR] [--n N]` does three real solves in interface units (µm, s, Pa, mN/m),
+`jaxspread solver-demo [--out DIR] [--n N]` does three real solves in interface units (µm, s, Pa, mN/m),
 with the resting-cell values of `Params` (radius d0/2 = 4.25 µm, µ = 1660 Pa·s, s0 = 0.8 µm) and
 the resting tension of Eq 1 (τ = 0.01 mN/m):
 1. a free viscous drop perturbed by a 1 % Legendre P2 mode, time-integrated (RK4) over three
@@ -457,22 +457,22 @@ def _cmd_demo(args, parser):
     try:
         summary = run_demo(out, args.n)
     except DemoError as e:
-        print(f"jaxspread demo: error: {e}", file=sys.stderr)
+        print(f"jaxspread solver-demo: error: {e}", file=sys.stderr)
         return 1
     _print_demo_table(summary, out)
     return 0
 
 
-def _add_demo(subparsers):
+def _add_solver_demo(subparsers):
     p = subparsers.add_parser(
-        "demo",
+        "solver-demo",
         help="Stokes-solver demonstration: drop relaxation, resting cell, protrusion-pushed cell",
         description="Relax a P2-perturbed drop and compare with Lamb's rate; solve a resting cell "
         "and a cell pushed by a protrusion stress at the contact line; write PNGs and summary.json.",
     )
     p.add_argument(
         "--out",
-        default="jaxspread_demo_out",
+        default="jaxspread_solver_demo_out",
         metavar="DIR",
         help="output directory (created if needed; default: %(default)s)",
     )
@@ -949,8 +949,12 @@ def build_parser():
         "(units: µm, s, Pa, mN/m).",
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    _add_demo(subparsers)
+    from fitting.cli import add_demo, add_fit
+
+    add_demo(subparsers)
+    add_fit(subparsers)
     _add_simulate(subparsers)
+    _add_solver_demo(subparsers)
     return parser
 
 

@@ -1,4 +1,4 @@
-"""Command line: `jaxspread demo` end to end, and clear errors for bad input (DESIGN.md §5)."""
+"""Command line: `jaxspread solver-demo` end to end, and clear errors for bad input (DESIGN.md §5)."""
 
 import json
 import subprocess
@@ -12,7 +12,7 @@ from jaxspread.cli import main
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    status = main(["demo", "--out", str(out), "--n", "24"])
+    status = main(["solver-demo", "--out", str(out), "--n", "24"])
     return status, out
 
 
@@ -47,8 +47,8 @@ def test_demo_numbers_against_exact_solutions(demo_run):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["demo", "--n", "4"], "--n: must be between 16 and 256"),
-        (["demo", "--n", "many"], "--n: expected an integer"),
+        (["solver-demo", "--n", "4"], "--n: must be between 16 and 256"),
+        (["solver-demo", "--n", "many"], "--n: expected an integer"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         ([], "required: COMMAND"),
     ],
@@ -64,14 +64,14 @@ def test_out_must_be_a_directory(tmp_path, capsys):
     target = tmp_path / "a_file"
     target.write_text("")
     with pytest.raises(SystemExit) as exc:
-        main(["demo", "--out", str(target)])
+        main(["solver-demo", "--out", str(target)])
     assert exc.value.code != 0
     assert "exists and is not a directory" in capsys.readouterr().err
 
 
 def test_python_dash_m_entry_point():
     res = subprocess.run(
-        [sys.executable, "-m", "jaxspread", "demo", "--help"],
+        [sys.executable, "-m", "jaxspread", "solver-demo", "--help"],
         check=False,
         capture_output=True,
         text=True,

@@ -113,7 +113,7 @@ def test_brownian_equilibrium_rises_with_density(brownian):
     assert np.all(late < 0.01 * final)
 
 
-@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %); see README")
+@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %): Eq 6 is a force sum, not an energy variation; see README")
 def test_brownian_equilibrium_matches_young_dupre(brownian):
     densities, traj = brownian
     p = Params()

@@ -1,0 +1,89 @@
+"""Cost of the fit's loss + gradient relative to a forward evaluation, and the demo fit's wall time.
+
+    python benchmarks/fit.py [--densities 4] [--n-free 16] [--skip-demo]
+
+One batch = the discrete model at `--densities` ligand densities (one `vmap`), 200 s, on the
+bundled example data's first cells per density. Measured in one run (after compilation, best of
+3): forward (residuals), loss + gradient by reverse mode (`jax.value_and_grad`, checkpointed
+scan), and residuals + Jacobian by forward mode (3 tangents, what Levenberg–Marquardt uses).
+Peak memory is XLA's compiled estimate (arguments + outputs + temporaries). Prints a table and
+a JSON line.
+"""
+
+import argparse
+import json
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fitting import CurveSet, FitProblem, example_data_path, fit, load_curves  # noqa: E402
+from fitting.fit import Objective, _start, initial_onsets  # noqa: E402
+
+
+def _best(f, x, repeat=3):
+    jax.block_until_ready(f(x))
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        jax.block_until_ready(f(x))
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def _memory(f, x):
+    m = jax.jit(f).lower(x).compile().memory_analysis()
+    if m is None:
+        return float("nan")
+    return (m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes) / 2**20
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--densities", type=int, default=4)
+    ap.add_argument("--n-free", type=int, default=16)
+    ap.add_argument("--skip-demo", action="store_true")
+    args = ap.parse_args()
+    from jaxspread import Config
+
+    data = load_curves(example_data_path())
+    dens = data.densities[: args.densities]
+    curves = CurveSet(tuple(next(c for c in data if c.density == d) for d in dens))
+    problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"),
+                         config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
+    t_half, steps = _start(problem)
+    onsets = initial_onsets(problem, t_half)
+    obj = Objective(problem, onsets, int(1.5 * steps) + 100)
+    x = jnp.asarray(problem.pack(problem.start, onsets))
+    res, rj, vg = obj._build()
+    rows = {
+        "forward (residuals)": (_best(res, x), _memory(res, x)),
+        "loss + gradient, reverse": (_best(vg, x), _memory(vg, x)),
+        "residuals + Jacobian, forward (3 tangents)": (_best(rj, x), _memory(rj, x)),
+    }
+    base = rows["forward (residuals)"][0]
+    print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
+          f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")
+    print(f"{'evaluation':46s} {'time (s)':>9s} {'× forward':>10s} {'peak MiB':>9s}")
+    out = {}
+    for name, (t, mem) in rows.items():
+        print(f"{name:46s} {t:9.2f} {t / base:10.2f} {mem:9.1f}")
+        out[name] = {"seconds": t, "ratio": t / base, "peak_MiB": mem}
+    if not args.skip_demo:
+        problem = FitProblem(data, "discrete", ("s0", "t0", "sigma_prot_max"),
+                             config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
+        t = time.perf_counter()
+        result = fit(problem, progress=True)
+        out["demo_fit_seconds"] = time.perf_counter() - t
+        out["demo_fit_iterations"] = result.iterations
+        print(f"demo fit (all {len(data)} cells, {len(data.densities)} densities): "
+              f"{out['demo_fit_seconds']:.0f} s, {result.iterations} iterations, {result.message}")
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

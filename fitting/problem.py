@@ -1,0 +1,290 @@
+"""The fitting problem: which parameters are free, how they are transformed, and the residuals.
+
+A `FitProblem` couples RICM contact-area curves (`CurveSet`) to a model version. Its unknowns are
+packed in one vector x = [u_1 … u_p, onset_1 … onset_n]:
+
+- u_i: the free physical parameters, positive ones in log space (u = ln θ), bounded ones through
+  a logistic map onto (lo, hi) (u = logit((θ − lo)/(hi − lo))), so every x is a valid model;
+- onset_c: for each curve c, the time (s, on the data's own clock) at which that cell touched the
+  substrate, i.e. model time τ = t − onset_c. The experimental t = 0 is arbitrary, so these are
+  nuisance parameters.
+
+Every ligand density of the data is simulated in one `vmap` (the discrete model's average over
+lateral site shifts is the same `vmap`) on a uniform save grid; the simulated contact area at the
+observed times is a cubic Hermite interpolant of that grid, differentiable in both the parameters
+and the onsets. Residuals are weighted, (A_model − A_obs)/σ_obs with σ_obs² = a² + (r·A_obs)²
+(`ErrorModel`), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread.models import Model
+from jaxspread.params import names as param_names
+from jaxspread.params import validate
+
+from .data import CurveSet
+
+__all__ = ["ErrorModel", "FiniteDifferences", "FitProblem", "ForwardMode", "hermite_interpolate"]
+
+# Set per curve by the data (ligand density) or by the shift average, never fitted.
+NOT_FREE = {"rho_l": "the ligand density of each curve comes from the data",
+            "site_shift": "site shifts are averaged over (`FitProblem.shifts`)"}
+
+
+class ErrorModel(eqx.Module):
+    """Measurement error of one RICM contact area: σ² = absolute² + (relative·A)² (µm²)."""
+
+    absolute: float = 2.0
+    relative: float = 0.03
+
+    def sigma(self, area):
+        return jnp.sqrt(self.absolute**2 + (self.relative * area) ** 2)
+
+
+def hermite_interpolate(t0, dt, y, t):
+    """Cubic Hermite interpolant of samples `y` on the uniform grid t0 + k·dt, at times `t`.
+
+    Slopes are second-order differences (central inside, one-sided at the ends), so quadratics
+    are reproduced exactly; outside the grid the end values are held. Continuous with a continuous first derivative, so residuals are smooth in the onsets.
+    """
+    n = y.shape[-1]
+    first = -1.5 * y[:1] + 2.0 * y[1:2] - 0.5 * y[2:3]
+    last = 1.5 * y[-1:] - 2.0 * y[-2:-1] + 0.5 * y[-3:-2]
+    slope = jnp.concatenate([first, 0.5 * (y[2:] - y[:-2]), last])  # × dt
+    s = jnp.clip((t - t0) / dt, 0.0, n - 1.0)
+    k = jnp.clip(jnp.floor(s).astype(int), 0, n - 2)
+    x = s - k
+    h00, h10 = (1 + 2 * x) * (1 - x) ** 2, x * (1 - x) ** 2
+    h01, h11 = x * x * (3 - 2 * x), x * x * (x - 1)
+    return h00 * y[k] + h10 * slope[k] + h01 * y[k + 1] + h11 * slope[k + 1]
+
+
+class FiniteDifferences(eqx.Module):
+    """Sensitivities of the simulated curves by finite differences in log units.
+
+    The optimizer uses forward differences of `step`; the covariance uses central differences
+    of `covariance_step`. All perturbed parameter sets run in the same `vmap` as the base point.
+    Why not AD: the simulated contact area is a rough function of the parameters on small
+    scales (each bond of the discrete model, each contact-line advance, happens at one time
+    step), so its pathwise derivative does not say how a curve moves when a parameter changes
+    by a percent (measured: 10³× off for the discrete model over 200 s; README, "Fitting"). A
+    difference over a few percent does; the uncertainty, which concerns changes of the size of
+    the error bars, is read off a wider, symmetric difference.
+    """
+
+    step: float = 0.03
+    covariance_step: float = 0.1
+
+    def grid_jacobian(self, areas, u, covariance=False):
+        h = self.covariance_step if covariance else self.step
+        eye = jnp.eye(u.shape[0])
+        rows = [jnp.zeros((1, u.shape[0])), eye] + ([-eye] if covariance else [])
+        a_all, aux = jax.vmap(areas)(u[None, :] + h * jnp.concatenate(rows))
+        a, p = a_all[0], u.shape[0]
+        diff = (a_all[1:p + 1] - a_all[p + 1:]) / (2 * h) if covariance else (a_all[1:] - a[None]) / h
+        return a, jnp.moveaxis(diff, 0, -1), jax.tree_util.tree_map(lambda v: v.reshape(-1), aux)
+
+
+class ForwardMode(eqx.Module):
+    """Pathwise sensitivities by forward-mode AD (`jax.jacfwd`, one tangent per parameter)."""
+
+    def grid_jacobian(self, areas, u, covariance=False):
+        def sim(u_):
+            a, aux = areas(u_)
+            return a, (a, aux)
+
+        da, (a, aux) = jax.jacfwd(sim, has_aux=True)(u)
+        return a, da, aux
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitProblem:
+    """Curves, model and what is free.
+
+    **Fields:**
+    - `curves`: the data (`fitting.load_curves`).
+    - `model`: a model name (`jaxspread.MODELS`) or a `jaxspread.Model`.
+    - `free`: names of the fitted `Params` fields (any field except `rho_l` and `site_shift`).
+    - `start`: starting values of the free parameters and values of the fixed ones
+      (default `Params()` with the model's viscosity).
+    - `config`: numerical settings of the simulations (default 16 + 8 elements: the fast
+      setting; the trajectories differ from the 48-element default by a few %, see README).
+    - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
+    - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
+    - `errors`: the measurement `ErrorModel`.
+    - `shifts`: number of lateral site shifts averaged (discrete models).
+    - `dt`: spacing of the simulated save grid (s).
+    - `t_end`: end of the simulated model time (s); default: the longest curve after its
+      initial onset estimate plus 30 s.
+    - `jacobian`: how the Levenberg–Marquardt Jacobian of the simulated curves is computed:
+      `FiniteDifferences()` (default) or `ForwardMode()`.
+    """
+
+    curves: CurveSet
+    model: Model | str
+    free: tuple[str, ...]
+    start: Params | None = None
+    config: Config = Config(n_free=16, n_disk=8)
+    bounds: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    priors: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    errors: ErrorModel = ErrorModel()
+    shifts: int = 1
+    dt: float = 2.0
+    t_end: float | None = None
+    jacobian: FiniteDifferences | ForwardMode = FiniteDifferences()
+
+    def __post_init__(self):
+        model = get_model(self.model) if isinstance(self.model, str) else self.model
+        object.__setattr__(self, "model", model)
+        start = Params(mu=model.viscosity) if self.start is None else self.start
+        object.__setattr__(self, "start", start)
+        free = tuple(self.free)
+        object.__setattr__(self, "free", free)
+        names = param_names()
+        if not free:
+            raise ValueError("nothing to fit: `free` is empty")
+        for name in free:
+            if name not in names:
+                raise ValueError(f"unknown parameter {name!r} in free; choose from {', '.join(names)}")
+            if name in NOT_FREE:
+                raise ValueError(f"{name!r} cannot be fitted: {NOT_FREE[name]}")
+        if len(set(free)) != len(free):
+            raise ValueError(f"free parameters repeated: {free}")
+        for mapping, what in ((self.bounds, "bounds"), (self.priors, "priors")):
+            for name in mapping:
+                if name not in free:
+                    raise ValueError(f"{what} given for {name!r}, which is not free")
+        for name, (lo, hi) in self.bounds.items():
+            value = getattr(start, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"bounds of {name!r} must be finite with lo < hi, got ({lo}, {hi})")
+            if not lo < value < hi:
+                raise ValueError(f"start value {name} = {value} is outside its bounds ({lo}, {hi})")
+        for name, (value, sd) in self.priors.items():
+            if not (value > 0 and sd > 0):
+                raise ValueError(f"prior of {name!r} needs a positive value and sd_log, got ({value}, {sd})")
+        for name in free:
+            if name not in self.bounds and not getattr(start, name) > 0:
+                raise ValueError(f"start value {name} = {getattr(start, name)} must be > 0 (fitted in log space)")
+        if len(self.curves) == 0:
+            raise ValueError("no curves to fit")
+        if self.shifts < 1:
+            raise ValueError(f"shifts must be >= 1, got {self.shifts}")
+        if not self.dt > 0:
+            raise ValueError(f"dt must be > 0, got {self.dt}")
+        validate(start)
+
+    # --- bookkeeping -----------------------------------------------------------------------
+
+    @property
+    def n_free(self):
+        return len(self.free)
+
+    @property
+    def n_curves(self):
+        return len(self.curves)
+
+    @property
+    def densities(self):
+        return self.curves.densities
+
+    @property
+    def n_data(self):
+        return sum(c.t.size for c in self.curves)
+
+    def density_index(self):
+        d = self.densities
+        return np.array([int(np.argmin(np.abs(d - c.density))) for c in self.curves])
+
+    def grid(self, onsets):
+        """The uniform simulated save grid (s) covering every curve for the given onsets."""
+        t_end = self.t_end
+        if t_end is None:
+            t_end = max(float(c.t[-1] - o) for c, o in zip(self.curves, onsets)) + 30.0
+        n = int(np.ceil(t_end / self.dt)) + 1
+        return np.arange(n) * self.dt
+
+    # --- transforms -----------------------------------------------------------------------
+
+    def to_u(self, name, value):
+        if name in self.bounds:
+            lo, hi = self.bounds[name]
+            f = (value - lo) / (hi - lo)
+            return jnp.log(f) - jnp.log1p(-f)
+        return jnp.log(value)
+
+    def from_u(self, name, u):
+        if name in self.bounds:
+            lo, hi = self.bounds[name]
+            return lo + (hi - lo) * jax.nn.sigmoid(u)
+        return jnp.exp(u)
+
+    def params(self, x):
+        """`Params` with the free fields taken from the packed vector x."""
+        return self.start.replace(**{n: self.from_u(n, x[i]) for i, n in enumerate(self.free)})
+
+    def values(self, x):
+        """{name: value} of the free parameters (interface units)."""
+        return {n: float(self.from_u(n, x[i])) for i, n in enumerate(self.free)}
+
+    def onsets(self, x):
+        return x[self.n_free:]
+
+    def pack(self, params, onsets):
+        u = [float(self.to_u(n, getattr(params, n))) for n in self.free]
+        return np.concatenate([np.asarray(u, float), np.asarray(onsets, float)])
+
+    def value_jacobian(self, x):
+        """dθ_i/du_i of the free parameters (diagonal of the transform's Jacobian)."""
+        return np.array([float(jax.grad(lambda u, n=n: self.from_u(n, u))(x[i])) for i, n in enumerate(self.free)])
+
+    # --- model and residuals ------------------------------------------------------------
+
+    def simulator(self, config):
+        """x, t_grid -> (A [n_densities, n_grid] µm², status [n_densities·shifts])."""
+        run = make_simulator(self.model, config)
+        densities = jnp.asarray(self.densities)
+        shifts = jnp.arange(self.shifts) / self.shifts
+        rho = jnp.repeat(densities, self.shifts)
+        shift = jnp.tile(shifts, densities.shape[0])
+
+        def one(params, rho_k, shift_k, t_grid):
+            traj = run(params.replace(rho_l=rho_k, site_shift=shift_k), t_grid)
+            return traj.contact_area, traj.status, traj.steps
+
+        def areas(x, t_grid):
+            params = self.params(x)
+            a, status, steps = jax.vmap(one, in_axes=(None, 0, 0, None))(params, rho, shift, t_grid)
+            return a.reshape(densities.shape[0], self.shifts, -1).mean(axis=1), (status, steps)
+
+        return areas
+
+    def residuals(self, x, a_grid, t_grid):
+        """Weighted data residuals (padded, masked to 0) followed by the prior residuals."""
+        pad = self.curves.padded()
+        idx = jnp.asarray(self.density_index())
+        onsets = self.onsets(x)
+        dt = t_grid[1] - t_grid[0]
+
+        def curve(t, area, mask, k, onset):
+            model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
+            return jnp.where(mask, (model - area) / self.errors.sigma(area), 0.0)
+
+        data = jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(pad.area), jnp.asarray(pad.mask), idx, onsets)
+        prior = [(x[self.free.index(n)] - self.to_u(n, v)) / sd for n, (v, sd) in self.priors.items()]
+        return jnp.concatenate([data.ravel(), jnp.asarray(prior, dtype=data.dtype)])
+
+    def data_mask(self):
+        """Which entries of `residuals` are observations (True) rather than padding or priors."""
+        mask = self.curves.padded().mask.ravel()
+        return np.concatenate([mask, np.zeros(len(self.priors), bool)])

@@ -1,0 +1,124 @@
+"""Fitting machinery without simulations: interpolation, transforms, problem checks, solvers.
+
+The solvers are checked on a nonlinear least-squares problem with a known answer (an
+exponential rise fitted to noisy samples) against scipy's trust-region least squares.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from fitting import Curve, CurveSet, FitProblem, LevenbergMarquardt, OptaxSolver
+from fitting.problem import hermite_interpolate
+from jaxspread import Params
+
+
+def test_hermite_interpolation_is_exact_for_quadratics_and_smooth():
+    t = np.arange(0.0, 10.01, 0.5)
+    y = 3.0 + 2.0 * t - 0.25 * t**2
+    q = jnp.linspace(0.3, 9.2, 37)
+    got = hermite_interpolate(0.0, 0.5, jnp.asarray(y), q)
+    # Central-difference slopes are exact for quadratics, so the interior is exact.
+    assert np.max(np.abs(np.asarray(got) - (3.0 + 2.0 * q - 0.25 * q**2))) < 1e-12
+    # Outside the grid the end values are held; the derivative is finite everywhere.
+    assert float(hermite_interpolate(0.0, 0.5, jnp.asarray(y), jnp.asarray(-3.0))) == pytest.approx(y[0])
+    d = jax.vmap(jax.grad(lambda s: hermite_interpolate(0.0, 0.5, jnp.asarray(y), s)))(q)
+    assert np.max(np.abs(np.asarray(d) - (2.0 - 0.5 * q))) < 1e-12
+
+
+def _curves():
+    t = np.arange(0.0, 40.0, 2.0)
+    return CurveSet((Curve("a", 300.0, t, 2.0 * t), Curve("b", 3000.0, t[:12], 3.0 * t[:12])))
+
+
+def test_transforms_round_trip_and_packing():
+    problem = FitProblem(_curves(), "discrete", ("s0", "t0", "sigma_prot_max"),
+                         bounds={"t0": (10.0, 200.0)})
+    x = problem.pack(problem.start, [5.0, -3.0])
+    assert x[0] == pytest.approx(np.log(0.8))
+    assert problem.values(jnp.asarray(x)) == pytest.approx({"s0": 0.8, "t0": 66.0, "sigma_prot_max": 3529.0})
+    assert np.allclose(problem.onsets(x), [5.0, -3.0])
+    d = problem.value_jacobian(jnp.asarray(x))
+    assert d[0] == pytest.approx(0.8) and d[2] == pytest.approx(3529.0)
+    assert d[1] == pytest.approx((66.0 - 10.0) * (200.0 - 66.0) / 190.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(free=("rho_l",)), "ligand density"),
+    (dict(free=("nope",)), "unknown parameter 'nope'"),
+    (dict(free=()), "nothing to fit"),
+    (dict(free=("s0", "s0")), "repeated"),
+    (dict(free=("s0",), bounds={"t0": (1.0, 2.0)}), "not free"),
+    (dict(free=("s0",), bounds={"s0": (1.0, 2.0)}), "outside its bounds"),
+    (dict(free=("s0",), priors={"s0": (-1.0, 0.1)}), "positive value"),
+    (dict(free=("sigma_o",), start=Params(sigma_o=0.0)), "must be > 0"),
+])
+def test_problem_rejects_bad_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        FitProblem(_curves(), "discrete", **kwargs)
+
+
+def test_residuals_mask_padding_and_append_priors():
+    problem = FitProblem(_curves(), "protrusive", ("s0",), priors={"s0": (0.5, 0.2)})
+    t_grid = jnp.asarray(problem.grid([0.0, 0.0]))
+    a = jnp.stack([2.0 * t_grid, 3.0 * t_grid])  # the data exactly, at zero onsets
+    x = jnp.asarray(problem.pack(problem.start, [0.0, 0.0]))
+    r = np.asarray(problem.residuals(x, a, t_grid))
+    mask = problem.data_mask()
+    assert r.size == mask.size == 2 * 20 + 1
+    assert np.max(np.abs(r[mask])) < 1e-12 and np.all(r[:-1][~mask[:-1]] == 0.0)
+    assert r[-1] == pytest.approx(np.log(0.8 / 0.5) / 0.2)
+    # A 2 s onset shifts the model: residuals of the linear curves become −slope·2/σ.
+    r2 = np.asarray(problem.residuals(x.at[1].set(2.0), a, t_grid))
+    sigma = np.asarray(problem.errors.sigma(jnp.asarray(_curves().curves[0].area)))
+    assert np.allclose(r2[1:20], (-4.0 / sigma)[1:], atol=1e-12)
+
+
+class Rise:
+    """Residuals of A(1 − exp(−t/T)) against noisy samples, x = (ln A, ln T)."""
+
+    def __init__(self):
+        rng = np.random.default_rng(0)
+        self.t = np.linspace(0.0, 10.0, 40)
+        self.y = 5.0 * (1 - np.exp(-self.t / 2.0)) + 0.05 * rng.standard_normal(self.t.size)
+        self.f = jax.jit(lambda x: jnp.exp(x[0]) * (1 - jnp.exp(-self.t / jnp.exp(x[1]))) - self.y)
+
+    def residuals(self, x):
+        return np.asarray(self.f(jnp.asarray(x)))
+
+    def residuals_and_jacobian(self, x):
+        return self.residuals(x), np.asarray(jax.jacfwd(self.f)(jnp.asarray(x)))
+
+    def cost(self, x):
+        r = self.residuals(x)
+        return 0.5 * float(r @ r)
+
+    def traceable_cost(self):
+        return lambda x: 0.5 * jnp.sum(self.f(x) ** 2)
+
+    def cost_and_gradient(self, x):
+        return jax.value_and_grad(lambda y: 0.5 * jnp.sum(self.f(y) ** 2))(jnp.asarray(x))
+
+
+@pytest.mark.parametrize("solver", [LevenbergMarquardt(), OptaxSolver(learning_rate=0.05, max_iter=400)],
+                         ids=["lm", "optax"])
+def test_solvers_match_scipy_least_squares(solver):
+    problem = Rise()
+    x0 = np.log([2.0, 5.0])
+    ref = least_squares(problem.residuals, x0, jac=lambda x: problem.residuals_and_jacobian(x)[1],
+                        xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    x, info = solver.run(problem, x0, progress=False)
+    assert info["converged"], info["message"]
+    assert np.max(np.abs(x - ref.x)) < 1e-5
+
+
+def test_levenberg_marquardt_resumes_exactly():
+    problem = Rise()
+    x0 = np.log([2.0, 5.0])
+    states = []
+    full, _ = LevenbergMarquardt().run(problem, x0, callback=states.append, progress=False)
+    resumed, info = LevenbergMarquardt().run(problem, x0, state=states[1], progress=False)
+    assert np.array_equal(full, resumed)
+    assert info["iterations"] == len(states)

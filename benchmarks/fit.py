@@ -4,8 +4,10 @@
 
 One batch = the discrete model at `--densities` ligand densities (one `vmap`), 200 s, on the
 bundled example data's first cells per density. Measured in one run (after compilation, best of
-3): forward (residuals), loss + gradient by reverse mode (`jax.value_and_grad`, checkpointed
-scan), and residuals + Jacobian by forward mode (3 tangents, what Levenberg–Marquardt uses).
+3): forward (residuals); residuals + Jacobian by finite differences (the default
+`FiniteDifferences`: the 3 perturbed runs in the same `vmap`, what Levenberg–Marquardt uses);
+loss + gradient by reverse mode (`jax.value_and_grad`, checkpointed scan); residuals + Jacobian
+by forward mode (`ForwardMode`, 3 tangents).
 Peak memory is XLA's compiled estimate (arguments + outputs + temporaries). Prints a table and
 a JSON line.
 """
@@ -21,25 +23,23 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fitting import CurveSet, FitProblem, example_data_path, fit, load_curves  # noqa: E402
+from fitting import CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves  # noqa: E402
 from fitting.fit import Objective, _start, initial_onsets  # noqa: E402
 
 
-def _best(f, x, repeat=3):
-    jax.block_until_ready(f(x))
+def _measure(f, x, repeat=3):
+    """Best-of-`repeat` wall time after compilation, and XLA's peak-memory estimate in MiB."""
+    compiled = f.lower(x).compile()
+    jax.block_until_ready(compiled(x))
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        jax.block_until_ready(f(x))
+        jax.block_until_ready(compiled(x))
         times.append(time.perf_counter() - t)
-    return min(times)
-
-
-def _memory(f, x):
-    m = jax.jit(f).lower(x).compile().memory_analysis()
-    if m is None:
-        return float("nan")
-    return (m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes) / 2**20
+    m = compiled.memory_analysis()
+    mem = float("nan") if m is None else (m.argument_size_in_bytes + m.output_size_in_bytes
+                                          + m.temp_size_in_bytes) / 2**20
+    return min(times), mem
 
 
 def main():
@@ -53,18 +53,24 @@ def main():
     data = load_curves(example_data_path())
     dens = data.densities[: args.densities]
     curves = CurveSet(tuple(next(c for c in data if c.density == d) for d in dens))
-    problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"),
-                         config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
+    config = Config(n_free=args.n_free, n_disk=args.n_free // 2)
+    free = ("s0", "t0", "sigma_prot_max")
+    problem = FitProblem(curves, "discrete", free, config=config)
     t_half, steps = _start(problem)
     onsets = initial_onsets(problem, t_half)
-    obj = Objective(problem, onsets, int(1.5 * steps) + 100)
+    budget = int(1.5 * steps) + 100
     x = jnp.asarray(problem.pack(problem.start, onsets))
-    res, rj, vg = obj._build()
+    res, fd_jac, vg, _ = Objective(problem, onsets, budget)._build()
+    _, ad_jac, _, _ = Objective(FitProblem(curves, "discrete", free, config=config, jacobian=ForwardMode()),
+                                onsets, budget)._build()
     rows = {
-        "forward (residuals)": (_best(res, x), _memory(res, x)),
-        "loss + gradient, reverse": (_best(vg, x), _memory(vg, x)),
-        "residuals + Jacobian, forward (3 tangents)": (_best(rj, x), _memory(rj, x)),
+        "forward (residuals)": res,
+        "residuals + Jacobian, finite differences": fd_jac,
+        "loss + gradient, reverse": vg,
+        "residuals + Jacobian, forward (3 tangents)": ad_jac,
     }
+    rows = {name: _measure(f, x) for name, f in rows.items()}
+    obj = Objective(problem, onsets, budget)
     base = rows["forward (residuals)"][0]
     print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
           f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")

@@ -13,6 +13,7 @@ a JSON line.
 """
 
 import argparse
+import dataclasses
 import json
 import time
 
@@ -21,7 +22,6 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 
 from fitting import CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves  # noqa: E402
 from fitting.fit import Objective, _start, initial_onsets  # noqa: E402
@@ -53,16 +53,15 @@ def main():
     data = load_curves(example_data_path())
     dens = data.densities[: args.densities]
     curves = CurveSet(tuple(next(c for c in data if c.density == d) for d in dens))
-    config = Config(n_free=args.n_free, n_disk=args.n_free // 2)
-    free = ("s0", "t0", "sigma_prot_max")
-    problem = FitProblem(curves, "discrete", free, config=config)
+    problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"),
+                         config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
     t_half, steps = _start(problem)
     onsets = initial_onsets(problem, t_half)
-    budget = int(1.5 * steps) + 100
+    obj = Objective(problem, onsets, int(1.5 * steps) + 100)
     x = jnp.asarray(problem.pack(problem.start, onsets))
-    res, fd_jac, vg, _ = Objective(problem, onsets, budget)._build()
-    _, ad_jac, _, _ = Objective(FitProblem(curves, "discrete", free, config=config, jacobian=ForwardMode()),
-                                onsets, budget)._build()
+    res, fd_jac, vg, _ = obj._build()
+    forward_mode = dataclasses.replace(problem, jacobian=ForwardMode())
+    _, ad_jac, _, _ = Objective(forward_mode, onsets, obj.max_steps)._build()
     rows = {
         "forward (residuals)": res,
         "residuals + Jacobian, finite differences": fd_jac,
@@ -70,7 +69,6 @@ def main():
         "residuals + Jacobian, forward (3 tangents)": ad_jac,
     }
     rows = {name: _measure(f, x) for name, f in rows.items()}
-    obj = Objective(problem, onsets, budget)
     base = rows["forward (residuals)"][0]
     print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
           f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")

@@ -91,8 +91,11 @@ def test_fit_json_keys_and_resume(tmp_path, synthetic):
     _, data = synthetic
     # The first 60 s after contact: this checks the files and the resume, not the recovery, and
     # short curves need short (cheap) simulations.
-    data = CurveSet(tuple(Curve(c.cell_id, c.density, c.t[c.t <= ONSETS[c.density] + 60.0],
-                                c.area[c.t <= ONSETS[c.density] + 60.0]) for c in data))
+    def first_minute(c):
+        keep = c.t <= ONSETS[c.density] + 60.0
+        return Curve(c.cell_id, c.density, c.t[keep], c.area[keep])
+
+    data = CurveSet(tuple(first_minute(c) for c in data))
     path = tmp_path / "data.csv"
     write_curves(path, data)
     out = tmp_path / "fit"

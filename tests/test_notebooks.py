@@ -6,7 +6,6 @@ the kernel is the venv's own `python3`, working in a temporary folder. The noteb
 the repository without outputs, which is checked too.
 """
 
-import os
 import pathlib
 import time
 
@@ -21,17 +20,6 @@ CELL_TIMEOUT_S = 300
 NOTEBOOK_TIMEOUT_S = 420  # measured fast-mode times are in the report and README; this is a ceiling
 
 
-@pytest.fixture(scope="session")
-def compilation_cache(tmp_path_factory):
-    """A persistent XLA compilation cache shared by the notebooks of one test session.
-
-    Notebooks 02 and 06 fit the same model to the same fast-mode data, so the second reuses the
-    first's executables; a cache directory set by the user (JAX_COMPILATION_CACHE_DIR) is kept,
-    which makes reruns much faster (a compile of ~30 s becomes ~3 s).
-    """
-    return os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(tmp_path_factory.mktemp("jax_cache"))
-
-
 def test_notebooks_exist():
     assert len(NOTEBOOKS) >= 1, f"no notebooks in {NOTEBOOK_DIR}"
 
@@ -44,9 +32,8 @@ def test_notebook_is_stored_without_outputs(path):
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch, compilation_cache):
-    # The kernel inherits this process's environment.
-    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", compilation_cache)
+def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
+    # The kernel inherits this process's environment, with the session's XLA cache (conftest.py).
     monkeypatch.setenv("JAXSPREAD_FAST", "1")
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")

@@ -6,7 +6,7 @@ Loss L = Σ_k w_k A_c(t_k) over 21 save times, w_k from 0.5 to 1.5; parameters u
 σ_prot,max). A fixed time step (`--dt`; Courant and stability limits disabled) keeps the time grid
 identical between the perturbed runs, so finite differences see only the parameters' effect.
 Prints ∂L/∂u by reverse mode (`jax.grad`, checkpointed scan) and forward mode (`jax.jacfwd`),
-central differences at steps 1e-3 … 1e-6, the relative errors, and XLA's peak-memory estimate
+central differences at steps 1e-3 … 1e-7, the relative errors, and XLA's peak-memory estimate
 of each mode.
 """
 
@@ -38,10 +38,12 @@ def main():
     ap.add_argument("--dt", type=float, default=0.2)
     ap.add_argument("--t-end", type=float, default=200.0)
     ap.add_argument("--density", type=float, default=1000.0)
+    ap.add_argument("--bond-width", type=float, default=None, help="soft bond rule width (µm; discrete models)")
     args = ap.parse_args()
     config = Config(n_free=args.n_free, n_disk=args.n_free // 2, courant=1e6, stability=1e6,
                     dt_max=args.dt, max_steps=int(round(args.t_end / args.dt)) + 5)
-    run = make_simulator(get_model(args.model), config)
+    options = {} if args.bond_width is None else {"bond_width": args.bond_width}
+    run = make_simulator(get_model(args.model, **options), config)
     t_save = jnp.linspace(0.0, args.t_end, 21)
     weights = jnp.linspace(0.5, 1.5, 21)
 
@@ -51,7 +53,8 @@ def main():
 
     u0 = jnp.log(jnp.array([0.8, 66.0, 3529.0]))
     f = jax.jit(loss)
-    out = {"model": args.model, "n_free": args.n_free, "dt": args.dt, "t_end": args.t_end}
+    out = {"model": args.model, "n_free": args.n_free, "dt": args.dt, "t_end": args.t_end,
+           "bond_width": args.bond_width}
     t = time.perf_counter()
     out["loss"] = float(f(u0))
     out["forward_s"] = time.perf_counter() - t
@@ -62,7 +65,7 @@ def main():
         out[f"{name}_peak_MiB"] = _peak_mib(g, u0)
     out["forward_peak_MiB_loss_only"] = _peak_mib(loss, u0)
     out["fd"] = {}
-    for h in (1e-3, 1e-4, 1e-5, 1e-6):
+    for h in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
         fd = np.array([(f(u0.at[i].add(h)) - f(u0.at[i].add(-h))) / (2 * h) for i in range(3)])
         out["fd"][str(h)] = fd.tolist()
         rel = np.abs(np.asarray(out["reverse"]) - fd) / np.abs(fd)

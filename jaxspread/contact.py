@@ -15,8 +15,10 @@ node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decre
   so it needs no sigmoid; its only non-smoothness is the onset max(0, ·) of the advance.
 - `DiscreteContact` (discrete adhesion sites, Eq 12): rings of ligand at radii
   r_k = (k + shift)·ρ^(−1/2). A site bonds when the free membrane passing over it is within
-  d_thresh (Eq 12) of it; bonds are soft, b_k = σ((d_thresh − h_k)/w), kept as a running
-  maximum B_k (no compounding over steps, DESIGN.md §3), and the contact radius is the soft
+  d_thresh (Eq 12) of it; bonds are soft, b_k = S((d_thresh − h_k)/w + ½) with S a C¹ cubic
+  step of compact support (`bond_step`), averaged over the step (h_k varying linearly in time
+  between its values on the curve before and after the step: `step_averaged_bond`), kept as a running maximum B_k (no compounding over steps,
+  DESIGN.md §3), and the contact radius is the soft
   outermost bound ring R_c = R_c0 + Σ_k Δr_k·(1 − Π_{j≥k}(1 − B_j)). The membrane between the
   old contact line and the new bond is zipped down (re-anchoring).
 
@@ -91,14 +93,52 @@ def _radius_root(seg, coeffs, radii, start, steps=4):
     return jax.lax.stop_gradient(jax.lax.fori_loop(0, steps, body, jax.lax.stop_gradient(start)))
 
 
+def bond_step(x):
+    """The soft bond rule's step: cubic smoothstep 3x² − 2x³ on [0, 1], 0 below, 1 above.
+
+    Compact support: a membrane farther than half a width above the threshold forms no bond at
+    all (a sigmoid's exponential tail lets a stalled contact line creep, ring by ring, at a rate
+    that depends on e^(−Δh/w), which makes the plateau jump between neighbouring rings under tiny
+    parameter changes).
+    """
+    x = jnp.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _bond_step_integral(x):
+    """∫_0^x of `bond_step`: x³ − x⁴/2 on [0, 1], 0 below, x − 1/2 above."""
+    c = jnp.clip(x, 0.0, 1.0)
+    return c**3 - 0.5 * c**4 + jnp.maximum(x - 1.0, 0.0)
+
+
+def step_averaged_bond(x0, x1):
+    """Mean of `bond_step` over a time step in which its argument moves linearly from x0 to x1.
+
+    (I(x1) − I(x0))/(x1 − x0) with I the step's integral; for |x1 − x0| < 1e-3, where that
+    quotient cancels, S(m) + S''(m)(x1 − x0)²/24 about the midpoint m, which is exact for a cubic
+    (double-where: finite value and gradient). For a width far below the height change in
+    one step it is the fraction of the step spent past the threshold, so the time of a bond varies
+    continuously within a step instead of snapping to a step boundary.
+    """
+    dx = x1 - x0
+    close = jnp.abs(dx) < 1e-3
+    safe = jnp.where(close, 1.0, dx)
+    chord = (_bond_step_integral(jnp.where(close, 1.0, x1)) - _bond_step_integral(jnp.where(close, 0.0, x0))) / safe
+    m = 0.5 * (x0 + x1)
+    curvature = jnp.where((m > 0.0) & (m < 1.0), 6.0 - 12.0 * m, 0.0)  # S''(m)
+    return jnp.where(close, bond_step(m) + curvature * dx * dx / 24.0, chord)
+
+
 class ContinuumContact(eqx.Module):
     """Irreversible contact where the advected surface crossed the substrate (continuum models)."""
 
     def init(self, params, contact_radius):
         return ()
 
-    def update(self, seg, r, z, memory, params, tension, cell_area):
-        """New contact-line parameter θ_c on the advected curve, R_c, and rule memory."""
+    def update(self, seg, start, r, z, memory, params, tension, cell_area):
+        """New contact-line parameter θ_c on the advected curve (r, z), R_c, and rule memory.
+
+        `start` is the free surface (r, z) before the step (unused by this rule)."""
         coeffs = geo.coefficients(seg, r, z)
         theta = jnp.asarray(_near_contact_grid(seg))
         length = geo.arc_length(seg, r, z)[-1]
@@ -162,12 +202,33 @@ class DiscreteContact(eqx.Module):
         reach = 1.0 - jnp.flip(jnp.cumprod(jnp.flip(1.0 - bonds)))
         return r_c0 + jnp.sum(dr * reach)
 
-    def update(self, seg, r, z, bonds, params, tension, cell_area):
-        from .laws import bond_threshold
+    def _heights(self, seg, r, z, radii):
+        """Height (µm) of the membrane (r, z) over each ring radius, and whether it passes over it.
 
+        Inverts r(θ) on the monotone (overhanging) part of the near-contact curve (grid, then
+        Newton); a last Newton step at the converged root carries the derivatives (implicit
+        function rule). Also returns the curve's monotone radii on the grid and its coefficients.
+        """
         coeffs = geo.coefficients(seg, r, z)
         theta = jnp.asarray(_near_contact_grid(seg))
-        rf, zf = geo.evaluate(seg, coeffs, theta)
+        rf, _ = geo.evaluate(seg, coeffs, theta)
+        rmono = jax.lax.cummax(jax.lax.stop_gradient(rf))
+        fixed = jax.lax.stop_gradient(radii)
+        idx = jnp.clip(jnp.searchsorted(rmono, fixed), 1, _GRID - 1)
+        t_lo, t_hi = theta[idx - 1], theta[idx]
+        r_lo, r_hi = rmono[idx - 1], rmono[idx]
+        frac = jnp.clip((fixed - r_lo) / jnp.maximum(r_hi - r_lo, 1e-300), 0.0, 1.0)
+        t0 = _radius_root(seg, coeffs, radii, t_lo + frac * (t_hi - t_lo))
+        rt, zt = geo.evaluate(seg, coeffs, t0)
+        drt, dzt = geo.evaluate(seg, coeffs, t0, deriv=1)
+        safe = jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
+        height = zt - dzt * (rt - radii) / safe
+        return height, fixed <= rmono[-1], rmono, coeffs
+
+    def update(self, seg, start, r, z, bonds, params, tension, cell_area):
+        from .laws import bond_threshold
+
+        theta = jnp.asarray(_near_contact_grid(seg))
         all_radii = self.radii(params)
         spacing = self.spacing(params)
         # The window of rings tested in this step starts just inside the contact line.
@@ -175,25 +236,15 @@ class DiscreteContact(eqx.Module):
         first = jnp.clip(first, 0, self.n_sites - self.n_window)
         radii = jax.lax.dynamic_slice(all_radii, (first,), (self.n_window,))
         old = jax.lax.dynamic_slice(bonds, (first,), (self.n_window,))
-        # Height of the membrane passing over each ring: invert r(θ) on the monotone
-        # (overhanging) part of the near-contact curve; rings it does not reach get +∞.
-        rmono = jax.lax.cummax(jax.lax.stop_gradient(rf))
-        idx = jnp.clip(jnp.searchsorted(rmono, jax.lax.stop_gradient(radii)), 1, _GRID - 1)
-        reached = jax.lax.stop_gradient(radii) <= rmono[-1]
-        beyond = radii > r[-1]
-        t_lo, t_hi = theta[idx - 1], theta[idx]
-        r_lo, r_hi = rmono[idx - 1], rmono[idx]
-        frac = jnp.clip((jax.lax.stop_gradient(radii) - r_lo) / jnp.maximum(r_hi - r_lo, 1e-300), 0.0, 1.0)
-        t0 = _radius_root(seg, coeffs, radii, t_lo + frac * (t_hi - t_lo))
-        # A last Newton step at the converged root carries the derivatives (implicit function).
-        rt, zt = geo.evaluate(seg, coeffs, t0)
-        drt, dzt = geo.evaluate(seg, coeffs, t0, deriv=1)
-        safe = jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
-        t_k = t0 - (rt - radii) / safe
-        height = zt + dzt * (t_k - t0)
+        height, reached, rmono, coeffs = self._heights(seg, r, z, radii)
+        height_start, reached_start, _, _ = self._heights(seg, *start, radii)
         d_thresh = bond_threshold(tension, cell_area, params.kBT, params.kappa_b)
-        candidate = reached & beyond
-        b = jnp.where(candidate, jax.nn.sigmoid((d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width), 0.0)
+        candidate = reached & (radii > r[-1])
+        # The membrane over a ring moves during the step: the new bond weight is the step's
+        # time average of the soft rule, the height varying linearly from start to end.
+        x1 = (d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width + 0.5
+        x0 = jnp.where(reached_start, (d_thresh - height_start) / self.bond_width + 0.5, x1)
+        b = jnp.where(candidate, step_averaged_bond(jnp.where(candidate, x0, 0.0), x1), 0.0)
         bonds = jax.lax.dynamic_update_slice(bonds, jnp.maximum(old, b), (first,))
         inside = (b[-1] < 1e-3) | (first + self.n_window >= self.n_sites)
         r_c = self.contact_radius(bonds, all_radii, params.contact_radius0)

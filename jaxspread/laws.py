@@ -177,26 +177,28 @@ def latch_transition_area(
     return contact_area_trans_old + (1.0 - switch) * (contact_area - contact_area_old)
 
 
-def protrusion_activity(activity, delta_contact_radius, dt, t0, delta):
-    """Advance the protrusion activity a ∈ (0, 1] of Eq 13 by one step (DESIGN.md §3).
+def protrusion_activity(activity, new_bonds, dt, t0):
+    """Advance the per-site protrusion clocks of Eq 13 by one step; the applied activity is their max.
 
-    a ← a·e^(−Δt/t0) + (1 − a·e^(−Δt/t0))·g(ΔR_c),   g(Δ) = 1 − e^(−Δ/δ):
-    with no new bond (ΔR_c = 0) a decays as exp(−(t − t_bind)/t0); a contact-radius jump much larger
-    than δ (a new bond) resets it to ≈ 1. The applied protrusion amplitude is σ_prot·a (Eq 13). With
-    a slowly advancing continuum contact line (ΔR_c ≪ δ per step) it follows the step-independent
-    ODE da/dt = −a/t0 + (1 − a)(dR_c/dt)/δ.
+    Each bond site k keeps a clock a_k ← a_k·e^(−Δt/t0) + ΔB_k, where ΔB_k ≥ 0 is the step's
+    increase of its (soft) bond weight. A site that bonds at t_k (its weight rising from 0 to 1,
+    in one step or several) then has a_k = e^(−(t − t_k)/t0), to O(Δt/t0), and the applied
+    activity max_k a_k = e^(−(t − t_bind)/t0) with t_bind the latest bond: σ̃_prot = σ_prot·max_k a_k
+    (Eq 13). The max of continuous clocks is continuous in the bond weights, so a soft bond's time
+    moves the protrusion continuously. (DESIGN.md's single clock reset by g(ΔR_c) = 1 − e^(−ΔR_c/δ),
+    δ ≪ site spacing, re-arms the protrusion on a soft bond's first fraction of a nanometre of
+    advance, and a stalled contact line then creeps on by positive feedback; a reset by the relative
+    bond increase jumps when a bond's last 1e-16 completes. Both agree with this one for sharp
+    bonds.)
 
     **Arguments:**
-    - `activity`: a before the step.
-    - `delta_contact_radius`: ΔR_c over the step (µm; negative values count as 0).
-    - `dt`: time step (s); `t0`: decay time (s, Eq 13); `delta`: reset length δ (µm), far below
-      the site spacing.
+    - `activity`: the clocks a_k before the step (any shape, one per site).
+    - `new_bonds`: ΔB_k over the step (negative values count as 0).
+    - `dt`: time step (s); `t0`: decay time (s, Eq 13).
 
-    **Returns:** a after the step.
+    **Returns:** the clocks after the step (shape of `activity`); take `jnp.max` for the activity.
     """
-    decayed = activity * jnp.exp(-dt / t0)
-    reset = -jnp.expm1(-jnp.maximum(delta_contact_radius, 0.0) / delta)
-    return decayed + (1.0 - decayed) * reset
+    return activity * jnp.exp(-dt / t0) + jnp.maximum(new_bonds, 0.0)
 
 
 def _log1p_over_x(y):

@@ -76,7 +76,7 @@ class State(eqx.Module):
     z: jax.Array
     memory: object  # contact-rule memory (bond weights of the discrete sites)
     area_trans: jax.Array  # latched A_c,trans (µm²)
-    activity: jax.Array  # protrusion activity a of Eq 13
+    activity: jax.Array  # protrusion clocks of Eq 13, one per bond site (transient models)
     next_save: jax.Array  # index of the next save time
     status: jax.Array
     fail_time: jax.Array
@@ -178,7 +178,7 @@ def _amplitude(model, params, diag, area_trans, activity):
         saturation_area=params.A_trans_dA,
     )
     amp = params.sigma_prot_max * fraction
-    return amp * activity if model.transient else amp
+    return amp * jnp.max(activity) if model.transient else amp
 
 
 def make_simulator(model, config=Config()):
@@ -193,7 +193,9 @@ def make_simulator(model, config=Config()):
         memory = model.contact.init(params, r[-1])
         diag = _diagnostics(seg, r, z, params)
         zero = jnp.zeros(())
-        return State(zero, r, z, memory, diag["contact_area"], jnp.ones(()), jnp.zeros((), int),
+        # Protrusion clocks (Eq 13): one per bond site, the initially bound ones just reset.
+        activity = jnp.asarray(memory, float) if model.transient else jnp.ones(())
+        return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int),
                      jnp.zeros((), int), zero, jnp.zeros((), int))
 
     def advance(state, params, t_save):
@@ -219,7 +221,7 @@ def make_simulator(model, config=Config()):
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
-        theta_c, r_c, memory, rule_ok = model.contact.update(seg, r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
+        theta_c, r_c, memory, rule_ok = model.contact.update(seg, (r, z), r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
         r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
         r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)
 
@@ -237,8 +239,7 @@ def make_simulator(model, config=Config()):
         )
         activity = state.activity
         if model.transient:
-            delta_bond = 0.05 * model.contact.spacing(params)
-            activity = laws.protrusion_activity(activity, r_c - r[-1], dt, params.t0, delta_bond)
+            activity = laws.protrusion_activity(activity, memory - state.memory, dt, params.t0)
 
         t = state.t + dt
         arrived = jnp.abs(t - t_save[state.next_save]) <= 1e-9 * (1.0 + jnp.abs(t))

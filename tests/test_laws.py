@@ -243,31 +243,43 @@ def test_latch_differentiable_through_scan():
 
 @pytest.mark.parametrize("dt", [0.01, 0.5])
 def test_activity_decays_exponentially_without_bonds(dt):
-    """ΔR_c = 0 for every step: a = exp(−t/t0) at any time step (Eq 13)."""
+    """No new bond in any step: every clock, and so their max, is exp(−t/t0) at any step (Eq 13)."""
     n = int(round(30.0 / dt))
-    a = 1.0
-    step = jax.jit(lambda a: laws.protrusion_activity(a, 0.0, dt, 66.0, 1e-3))
-    a = jax.lax.fori_loop(0, n, lambda i, a: step(a), jnp.asarray(1.0))
-    assert float(a) == pytest.approx(math.exp(-30.0 / 66.0), rel=1e-12)
+    step = jax.jit(lambda a: laws.protrusion_activity(a, jnp.zeros(3), dt, 66.0))
+    a = jax.lax.fori_loop(0, n, lambda i, a: step(a), jnp.array([1.0, 0.5, 0.0]))
+    assert float(jnp.max(a)) == pytest.approx(math.exp(-30.0 / 66.0), rel=1e-12)
 
 
-def test_activity_resets_on_a_bond():
-    """A jump ΔR_c = 10δ takes a from 0.2 to 1 − (1 − 0.2e^(−Δt/t0))e^(−10)."""
-    a = laws.protrusion_activity(0.2, 10e-3, 0.1, 66.0, 1e-3)
-    decayed = 0.2 * math.exp(-0.1 / 66.0)
-    assert float(a) == pytest.approx(decayed + (1 - decayed) * (1 - math.exp(-10.0)), rel=1e-14)
-    assert float(laws.protrusion_activity(0.2, -1.0, 0.1, 66.0, 1e-3)) == pytest.approx(decayed)
+def test_activity_resets_on_a_bond_in_one_or_two_steps():
+    """A new bond resets the applied activity to 1 (Eq 13), whether its weight rises in one step
+    or over two (a soft bond crossing its threshold in mid-step: f, then 1 − f), to O(Δt/t0)."""
+    dt, t0 = 0.1, 66.0
+    old = jnp.array([0.2, 0.0])  # a decayed clock of an old bond, a free site
+    one = laws.protrusion_activity(old, jnp.array([0.0, 1.0]), dt, t0)
+    assert float(jnp.max(one)) == pytest.approx(1.0, rel=1e-14)
+    for f in (0.1, 0.5, 0.9):
+        a = laws.protrusion_activity(old, jnp.array([0.0, f]), dt, t0)
+        a = laws.protrusion_activity(a, jnp.array([0.0, 1.0 - f]), dt, t0)
+        assert float(jnp.max(a)) == pytest.approx(1.0 - f * dt / t0, rel=1e-4)
+        assert float(jnp.max(a)) <= 1.0
+    # Negative increments (none occur: bonds are a running max) count as no bond.
+    assert float(jnp.max(laws.protrusion_activity(old, jnp.array([-1.0, -1.0]), dt, t0))) == pytest.approx(
+        0.2 * math.exp(-dt / t0), rel=1e-14)
 
 
-def test_activity_follows_continuum_ode_for_slow_advance():
-    """ΔR_c = v·Δt ≪ δ: a tends to the ODE's fixed point (v/δ)/(1/t0 + v/δ) for two step sizes."""
-    v, delta, t0 = 1e-3, 1e-2, 66.0  # µm/s, µm, s
-    target = (v / delta) / (1.0 / t0 + v / delta)
-    for dt in (0.05, 0.2):
-        a = jax.lax.fori_loop(
-            0, int(400 / dt), lambda i, a: laws.protrusion_activity(a, v * dt, dt, t0, delta), 0.0
-        )
-        assert float(a) == pytest.approx(target, rel=1e-2 * dt)  # first order in Δt: 3.8e-4 at 0.05 s
+def test_activity_is_continuous_in_a_bond_weight():
+    """The applied activity depends continuously on a soft bond's weight: no jump as a site's
+    weight completes (the failure of resets keyed to completion)."""
+    dt, t0 = 0.2, 66.0
+    prior = jnp.array([0.9, 0.0])  # the clock of the previous bond, and a bond that is forming
+    weights = jnp.linspace(0.98, 1.0, 201)
+
+    def applied(w):  # the new site reaches weight w in one step, then completes in the next
+        a = laws.protrusion_activity(prior, jnp.array([0.0, w]), dt, t0)
+        return jnp.max(laws.protrusion_activity(a, jnp.array([0.0, 1.0 - w]), dt, t0))
+
+    values = np.asarray(jax.vmap(applied)(weights))
+    assert np.max(np.abs(np.diff(values))) < 1e-5
 
 
 # --- Eq 12: bond threshold -----------------------------------------------------------------------

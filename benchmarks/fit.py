@@ -27,14 +27,14 @@ from fitting import CurveSet, FitProblem, ForwardMode, example_data_path, fit, l
 from fitting.fit import Objective, _start, initial_onsets  # noqa: E402
 
 
-def _measure(f, x, repeat=3):
+def _measure(f, x, *args, repeat=3):
     """Best-of-`repeat` wall time after compilation, and XLA's peak-memory estimate in MiB."""
-    compiled = f.lower(x).compile()
-    jax.block_until_ready(compiled(x))
+    compiled = f.lower(x, *args).compile()
+    jax.block_until_ready(compiled(x, *args))
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        jax.block_until_ready(compiled(x))
+        jax.block_until_ready(compiled(x, *args))
         times.append(time.perf_counter() - t)
     m = compiled.memory_analysis()
     mem = float("nan") if m is None else (m.argument_size_in_bytes + m.output_size_in_bytes
@@ -59,16 +59,17 @@ def main():
     onsets = initial_onsets(problem, t_half)
     obj = Objective(problem, onsets, int(1.5 * steps) + 100)
     x = jnp.asarray(problem.pack(problem.start, onsets))
-    res, fd_jac, vg, _ = obj._build()
+    res, fd_jac, vg = obj._build()
     forward_mode = dataclasses.replace(problem, jacobian=ForwardMode())
-    _, ad_jac, _, _ = Objective(forward_mode, onsets, obj.max_steps)._build()
+    _, ad_jac, _ = Objective(forward_mode, onsets, obj.max_steps)._build()
+    step = jnp.asarray(problem.jacobian.step)
     rows = {
-        "forward (residuals)": res,
-        "residuals + Jacobian, finite differences": fd_jac,
-        "loss + gradient, reverse": vg,
-        "residuals + Jacobian, forward (3 tangents)": ad_jac,
+        "forward (residuals)": (res,),
+        "residuals + Jacobian, finite differences": (fd_jac, step),
+        "loss + gradient, reverse": (vg,),
+        "residuals + Jacobian, forward (3 tangents)": (ad_jac, step),
     }
-    rows = {name: _measure(f, x) for name, f in rows.items()}
+    rows = {name: _measure(f, x, *args) for name, (f, *args) in rows.items()}
     base = rows["forward (residuals)"][0]
     print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
           f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")

@@ -8,7 +8,8 @@ Steps:
    at the start (1.5× the largest step count, + 100) and grown if a trial exhausts it;
 3. optimisation by a solver strategy (`LevenbergMarquardt` by default, `OptaxSolver`);
 4. uncertainty: covariance s²(JᵀJ)⁻¹ of all unknowns at the optimum (Fisher / Gauss–Newton;
-   J from the Jacobian strategy's covariance rule: central differences of ±10 % by default),
+   J from the Jacobian strategy's covariance rule: central differences of ±10 % by default,
+   the mean of the forward differences at +10 % and −10 %, so no extra compilation),
    with the residual variance s² = Σr²/(n − p) estimated from the data, mapped to interface
    units by the transforms' derivatives; standard errors and the correlation matrix of the
    physical parameters are read off it (the onsets are marginalised, not fixed).
@@ -57,10 +58,10 @@ class Objective:
             a, aux = areas(x, t_grid)
             return problem.residuals(x, a, t_grid), aux
 
-        def residuals_and_jacobian(x, covariance=False):
+        def residuals_and_jacobian(x, step):
             # ∂A/∂u on the grid, shape (n_densities, n_grid, p), by the problem's strategy.
             a, da, aux = problem.jacobian.grid_jacobian(
-                lambda u: areas(jnp.concatenate([u, x[p:]]), t_grid), x[:p], covariance=covariance)
+                lambda u: areas(jnp.concatenate([u, x[p:]]), t_grid), x[:p], step)
             r = problem.residuals(x, a, t_grid)
 
             def column(da_k, e_k):  # chain rule through the simulated grid (and the priors)
@@ -79,21 +80,19 @@ class Objective:
             (c, aux), g = jax.value_and_grad(cost, has_aux=True)(x)
             return (c, g), aux
 
-        functions = (residuals, residuals_and_jacobian, cost_and_gradient,
-                     lambda x: residuals_and_jacobian(x, covariance=True))
-        return tuple(jax.jit(f) for f in functions)
+        return tuple(jax.jit(f) for f in (residuals, residuals_and_jacobian, cost_and_gradient))
 
-    def _call(self, which, x):
+    def _call(self, which, x, *args):
         while True:
             if self.max_steps not in self._compiled:
                 self._compiled[self.max_steps] = self._build()
             first = which not in self._called
             t = time.perf_counter()
-            out, (status, steps) = self._compiled[self.max_steps][which](jnp.asarray(x, float))
+            out, (status, steps) = self._compiled[self.max_steps][which](jnp.asarray(x, float), *args)
             if first:
                 jax.block_until_ready(out)
                 self._called.add(which)
-                print(f"  ({('residuals', 'Jacobian', 'gradient', 'covariance Jacobian')[which]}: compiled and ran in "
+                print(f"  ({('residuals', 'Jacobian', 'gradient')[which]}: compiled and ran in "
                       f"{time.perf_counter() - t:.0f} s)", flush=True)
             status = np.asarray(status)
             if not np.any(status == 3):
@@ -106,9 +105,11 @@ class Objective:
     def residuals(self, x):
         return np.asarray(self._call(0, x))
 
-    def residuals_and_jacobian(self, x):
-        r, J = self._call(1, x)
-        return np.asarray(r), np.asarray(J)
+    def residuals_and_jacobian(self, x, covariance=False):
+        """Residuals and Jacobian: the mean of the strategy's Jacobians over its steps."""
+        steps = self.problem.jacobian.steps(covariance)
+        outs = [self._call(1, x, jnp.asarray(h, float)) for h in steps]
+        return np.asarray(outs[0][0]), np.mean([np.asarray(J) for _, J in outs], axis=0)
 
     def cost_and_gradient(self, x):
         c, g = self._call(2, x)
@@ -116,8 +117,7 @@ class Objective:
 
     def covariance_jacobian(self, x):
         """Residuals and the Jacobian used for the covariance (the strategy's wider difference)."""
-        r, J = self._call(3, x)
-        return np.asarray(r), np.asarray(J)
+        return self.residuals_and_jacobian(x, covariance=True)
 
     def cost(self, x):
         r = self.residuals(x)

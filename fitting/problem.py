@@ -73,32 +73,39 @@ class FiniteDifferences(eqx.Module):
     """Sensitivities of the simulated curves by finite differences in log units.
 
     The optimizer uses forward differences of `step`; the covariance uses central differences
-    of `covariance_step`. All perturbed parameter sets run in the same `vmap` as the base point.
-    Why not AD: the simulated contact area is a rough function of the parameters on small
-    scales (each bond of the discrete model, each contact-line advance, happens at one time
-    step), so its pathwise derivative does not say how a curve moves when a parameter changes
-    by a percent (measured: 10³× off for the discrete model over 200 s; README, "Fitting"). A
-    difference over a few percent does; the uncertainty, which concerns changes of the size of
-    the error bars, is read off a wider, symmetric difference.
+    of `covariance_step`, computed as the mean of the forward differences at +h and −h (the same
+    compiled function, the step being a traced argument). All perturbed parameter sets run in the
+    same `vmap` as the base point. Why differences rather than AD by default: the pathwise AD
+    derivative is exact for the simulated curve (`benchmarks/gradient_check.py`: 3e-6 against
+    converged central differences over 200 s), but that curve is rough on scales far below a
+    percent: a ring that bonds or not at the end of spreading moves the plateau by one ring
+    (≈ 1.7 µm²) between parameter values 1e-3 apart, and a difference over a few percent says how a
+    curve moves when a parameter changes by a percent. The uncertainty, which concerns changes of
+    the size of the error bars, is read off a wider, symmetric difference.
     """
 
     step: float = 0.03
     covariance_step: float = 0.1
 
-    def grid_jacobian(self, areas, u, covariance=False):
-        h = self.covariance_step if covariance else self.step
-        eye = jnp.eye(u.shape[0])
-        rows = [jnp.zeros((1, u.shape[0])), eye] + ([-eye] if covariance else [])
-        a_all, aux = jax.vmap(areas)(u[None, :] + h * jnp.concatenate(rows))
-        a, p = a_all[0], u.shape[0]
-        diff = (a_all[1:p + 1] - a_all[p + 1:]) / (2 * h) if covariance else (a_all[1:] - a[None]) / h
+    def steps(self, covariance=False):
+        """The difference steps whose Jacobians are averaged: (h,) or, for the covariance, (+h, −h)."""
+        return (self.covariance_step, -self.covariance_step) if covariance else (self.step,)
+
+    def grid_jacobian(self, areas, u, step):
+        rows = jnp.concatenate([jnp.zeros((1, u.shape[0])), step * jnp.eye(u.shape[0])])
+        a_all, aux = jax.vmap(areas)(u[None, :] + rows)
+        a = a_all[0]
+        diff = (a_all[1:] - a[None]) / step
         return a, jnp.moveaxis(diff, 0, -1), jax.tree_util.tree_map(lambda v: v.reshape(-1), aux)
 
 
 class ForwardMode(eqx.Module):
     """Pathwise sensitivities by forward-mode AD (`jax.jacfwd`, one tangent per parameter)."""
 
-    def grid_jacobian(self, areas, u, covariance=False):
+    def steps(self, covariance=False):
+        return (0.0,)  # not a difference: the step is ignored
+
+    def grid_jacobian(self, areas, u, step):
         def sim(u_):
             a, aux = areas(u_)
             return a, (a, aux)

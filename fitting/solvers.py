@@ -4,9 +4,10 @@ Both minimise the cost ½‖r(x)‖² of a `fitting.fit.Objective` (residuals r,
 Jacobian J):
 
 - `LevenbergMarquardt` (default): Gauss–Newton steps (JᵀJ + λ·diag JᵀJ)δ = −Jᵀr with adaptive
-  damping. J comes from one forward-mode pass with p tangents through the simulator (p = number of
-  free physical parameters); the onset columns are exact and cheap (they only enter the
-  interpolation). Typically converges in 5–15 Jacobians.
+  damping. J comes from the problem's Jacobian strategy (`FitProblem.jacobian`: finite
+  differences of the simulated curves by default, or one forward-mode pass with p tangents); the
+  onset columns are exact and cheap (they only enter the interpolation). Typically converges in
+  5–15 Jacobians.
 - `OptaxSolver`: any optax gradient transformation (default Adam, then L-BFGS) on the scalar cost,
   with gradients by reverse mode through the checkpointed scan.
 
@@ -36,8 +37,8 @@ class LevenbergMarquardt:
     - `ftol`: stop when an accepted step lowers the cost by less than ftol·cost (a change of
       χ² far below 1 at any realistic cost).
     - If no damped step lowers the cost any more, the fit has reached the floor set by the
-      roughness of the simulated curves (each bond or contact advance happens at one time
-      step); that counts as converged when the previous accepted step had already stalled
+      roughness of the simulated curves (a ring more or less at the end of spreading moves
+      the plateau by one ring); that counts as converged when the previous accepted step had already stalled
       (decrease below 100·ftol·cost), and as a failure otherwise.
     - `xtol`: stop when every component of the step is below xtol (log units for the physical
       parameters, s for the onsets).

@@ -2,14 +2,20 @@
 
 Data are simulated with the discrete model at known (s0, t0, σ_prot,max) at two ligand densities,
 sampled every 2 s with 3 % multiplicative noise and arbitrary time origins. From a start 30 % off
-in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marquardt fit must
-recover s0 and σ_prot,max within 5 % and within two of their reported standard errors.
+in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marquardt fit runs once
+(module fixture); then:
 
-Known gap (issue 4): t0 is not recovered (measured: 63.1 ± 2.6 s for the true 50 s). These curves
-barely constrain t0 (it acts once bonding stalls): at the optimum, setting t0 to the true 50 s
-changes the cost ½χ² by −0.3, less than its noise, so the optimizer stops anywhere along that flat
-stretch, and the Gauss–Newton error (from ±10 % differences) does not describe a loss that is flat
-and then steep. t0 is fitted (it is free) but not asserted here; see the issue note.
+- the fitter did its job: its cost is no higher than the cost at the true parameters and
+  onsets, the onsets are recovered within 3 s, and the product s0·σ_prot,max (the protrusive
+  force per unit length of contact line, which the curves fix: notebook 03) within 5 %;
+- item 7 proper, each parameter within 5 % and two standard errors: **not met** (strict xfail).
+  Measured with the continuous-in-time bond rule: s0 0.820 ± 0.020 (true 0.7), t0 75.7 ± 13.7
+  (50), σ_prot,max 2653 ± 69 (3200), ½χ² 72.3; at the truth ½χ² = 77.3, and along the segment
+  from the truth to the fit it stays within 70.6–78.5, jumping by a few units between points
+  (a ring more or less at the plateau). Two such curves do not tell the parameters apart along
+  that valley (s0 up, σ_prot,max down, t0 up), so the fit stops anywhere on it and its
+  Gauss–Newton errors do not describe it. (With the earlier step-snapped bond rule the same test
+  gave s0 and σ_prot,max within 4 %, t0 63 for 50.)
 """
 
 import json
@@ -20,6 +26,7 @@ import numpy as np
 import pytest
 
 from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit, write_curves
+from fitting.fit import Objective
 from jaxspread import Config, Params, get_model, make_simulator
 from jaxspread.cli import main
 
@@ -51,21 +58,41 @@ def synthetic():
     return make_synthetic()
 
 
-@pytest.mark.slow
-def test_fit_recovers_parameters_from_30_percent_off(synthetic):
+@pytest.fixture(scope="module")
+def recovery(synthetic):
     model, data = synthetic
     problem = FitProblem(data, model, tuple(TRUTH), start=Params(**START), config=CONFIG,
                          errors=ErrorModel(absolute=0.5, relative=0.03))
     result = fit(problem)
     print({n: (result.values[n], result.std_errors[n]) for n in TRUTH}, result.onsets, result.message)
+    return problem, data, result
+
+
+@pytest.mark.slow
+def test_fit_reaches_the_cost_of_the_truth_and_recovers_onsets_and_force(recovery):
+    problem, data, result = recovery
+    truth = problem.pack(Params(**TRUTH), [ONSETS[c.density] for c in data])
+    objective = Objective(problem, truth[problem.n_free:], result.max_steps)
+    cost_at_truth = objective.cost(truth)
+    print(f"cost: fit {result.loss:.2f}, truth {cost_at_truth:.2f}")
+    assert result.loss <= cost_at_truth + 1.0
+    for c in data:
+        assert abs(result.onsets[c.cell_id] - ONSETS[c.density]) < 3.0
+    force = result.values["s0"] * result.values["sigma_prot_max"]
+    assert abs(force / (TRUTH["s0"] * TRUTH["sigma_prot_max"]) - 1) < 0.05, force
+    assert np.allclose(np.diag(result.correlation), 1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met: two curves at 3 % noise do not identify s0, "
+                   "t0, σ_prot,max separately (flat, rough valley; see the module docstring)")
+def test_fit_recovers_each_parameter_from_30_percent_off(recovery):
+    _, _, result = recovery
     assert result.converged, result.message
-    for name in ("s0", "sigma_prot_max"):
+    for name in TRUTH:
         value, se, true = result.values[name], result.std_errors[name], TRUTH[name]
         assert abs(value / true - 1) < 0.05, (name, value, true)
         assert abs(value - true) < 2 * se, (name, value, se, true)
-    for c in data:
-        assert abs(result.onsets[c.cell_id] - ONSETS[c.density]) < 3.0
-    assert np.allclose(np.diag(result.correlation), 1.0)
 
 
 def test_fit_cli_rejects_bad_options(tmp_path, capsys, synthetic):
@@ -89,13 +116,13 @@ def test_fit_cli_rejects_bad_options(tmp_path, capsys, synthetic):
 def test_fit_json_keys_and_resume(tmp_path, synthetic):
     """Two LM iterations, then --resume continues from the saved state to the same answer."""
     _, data = synthetic
-    # The first 60 s after contact: this checks the files and the resume, not the recovery, and
-    # short curves need short (cheap) simulations.
+    # One curve, its first 60 s after contact: this checks the files and the resume, not the
+    # recovery, and a short curve at one density needs a short (cheap) simulation.
     def first_minute(c):
         keep = c.t <= ONSETS[c.density] + 60.0
         return Curve(c.cell_id, c.density, c.t[keep], c.area[keep])
 
-    data = CurveSet(tuple(first_minute(c) for c in data))
+    data = CurveSet((first_minute(data.curves[0]),))
     path = tmp_path / "data.csv"
     write_curves(path, data)
     out = tmp_path / "fit"

@@ -38,8 +38,8 @@ class LevenbergMarquardt:
       χ² far below 1 at any realistic cost).
     - If no damped step lowers the cost any more, the fit has reached the floor set by the
       roughness of the simulated curves (a ring more or less at the end of spreading moves
-      the plateau by one ring); that counts as converged when the previous accepted step had already stalled
-      (decrease below 100·ftol·cost), and as a failure otherwise.
+      the plateau by one ring); that counts as converged when the previous accepted step had
+      already stalled (decrease below 100·ftol·cost), and as a failure otherwise.
     - `xtol`: stop when every component of the step is below xtol (log units for the physical
       parameters, s for the onsets).
     - `damping`: initial λ.

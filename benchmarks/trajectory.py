@@ -2,7 +2,7 @@
 
 Cases: a 200 s protrusive-zipper trajectory and a 200 s discrete-adhesion trajectory
 (ρ_l = 1000 µm⁻², site_shift = 0), each with the model's viscosity and the default parameters,
-saved every second (201 save times; every save time is also a step boundary).
+saved every second (201 save times, interpolated between steps).
 
 compile_s is the time of `jax.jit(make_simulator(model, Config())).lower(...).compile()`;
 run_s is the median wall time of the compiled call (`jax.block_until_ready`) over `--repeats`

@@ -925,7 +925,7 @@ def _add_simulate(subparsers):
     p.add_argument("--t-end", type=_positive_float, default=200.0, metavar="S",
                    help="simulated time (s; default: %(default)g)")
     p.add_argument("--n-save", type=_int_at_least(2), metavar="K",
-                   help="number of save times from 0 to --t-end, each a step boundary (default: "
+                   help="number of save times from 0 to --t-end (default: "
                    "one per second, at least 21 and at most 201)")
     p.add_argument("--shifts", type=_int_at_least(1), metavar="K",
                    help="discrete models: average over K lateral shifts of the ligand rings, "

@@ -13,12 +13,14 @@ One step (pure, fixed array shapes):
 Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes
 Δt = min(C·h_i/|u_i·n_i| (Courant, C = 0.1 of the local node spacing h_i), S·µ h_min/τ (the
 explicit stability limit of the stiffest capillary mode on the finest spacing), Δt_max,
-t_next_save − t), computed from the state and excluded from differentiation (the time grid
-carries no gradient). Steps land exactly on the requested save times; once the last save time
-is reached (or a step fails) the remaining steps of the scan are no-ops (`lax.cond`). The scan
-length `max_steps` is a budget: if it runs out before the end, the trajectory says so in its
-status. The step is wrapped in `jax.checkpoint`, so reverse mode stores only the small state
-per step.
+t_end − t), computed from the state and excluded from differentiation (the time grid carries no
+gradient). The steps do not depend on the save times (only the last one lands on the final save
+time t_end): the trajectory is the same whatever times one asks for, and its value at a save
+time is the shape linearly interpolated between the two steps around it (first order, like the
+Euler step), and areas, volume and tension are those of that shape. Once t_end is reached (or a step fails) the remaining steps of the scan are no-ops
+(`lax.cond`). The scan length `max_steps` is a budget: if it runs out before the end, the
+trajectory says so in its status. The step is wrapped in `jax.checkpoint`, so reverse mode
+stores only the small state per step.
 """
 
 import functools
@@ -77,7 +79,6 @@ class State(eqx.Module):
     memory: object  # contact-rule memory (bond weights of the discrete sites)
     area_trans: jax.Array  # latched A_c,trans (µm²)
     activity: jax.Array  # protrusion clocks of Eq 13, one per bond site (transient models)
-    next_save: jax.Array  # index of the next save time
     status: jax.Array
     fail_time: jax.Array
     steps: jax.Array
@@ -195,10 +196,10 @@ def make_simulator(model, config=Config()):
         zero = jnp.zeros(())
         # Protrusion clocks (Eq 13): one per bond site, the initially bound ones just reset.
         activity = jnp.asarray(memory, float) if model.transient else jnp.ones(())
-        return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int),
-                     jnp.zeros((), int), zero, jnp.zeros((), int))
+        return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int), zero,
+                     jnp.zeros((), int))
 
-    def advance(state, params, t_save):
+    def advance(state, params, t_end):
         r, z = state.r, state.z
         diag = _diagnostics(seg, r, z, params)
         amplitude = _amplitude(model, params, diag, state.area_trans, state.activity)
@@ -216,8 +217,7 @@ def make_simulator(model, config=Config()):
         dt_courant = config.courant * jnp.min(spacing / jnp.maximum(speed, 1e-300))
         tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
         dt_stable = config.stability * params.mu * jnp.min(h) / tau
-        remaining = t_save[state.next_save] - state.t
-        dt = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(dt_courant, dt_stable), jnp.minimum(config.dt_max, remaining)))
+        dt = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(dt_courant, dt_stable), jnp.minimum(config.dt_max, t_end - state.t)))
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
@@ -242,47 +242,35 @@ def make_simulator(model, config=Config()):
             activity = laws.protrusion_activity(activity, memory - state.memory, dt, params.t0)
 
         t = state.t + dt
-        arrived = jnp.abs(t - t_save[state.next_save]) <= 1e-9 * (1.0 + jnp.abs(t))
-        next_save = state.next_save + arrived.astype(int)
         finite = jnp.all(jnp.isfinite(r3)) & jnp.all(jnp.isfinite(z3)) & jnp.isfinite(dt)
         valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
         status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, 0, 4), 2), 1)
         ok = status == 0
-        new_state = State(t, r3, z3, memory, area_trans, activity, next_save, jnp.zeros((), int), t, state.steps + 1)
+        new_state = State(t, r3, z3, memory, area_trans, activity, jnp.zeros((), int), t, state.steps + 1)
         failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time), state, (status, state.t))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)
-        return out, {"amplitude": amplitude, "correction": jnp.abs(delta) * new["free_area"] / params.volume0,
-                     "saved": jnp.where(ok & arrived, state.next_save, -1)}
+        return out, {"amplitude": amplitude, "correction": jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)}
 
     def record(state, params, extra):
-        diag = _diagnostics(seg, state.r, state.z, params)
         bound = model.contact.bound_count(state.memory, params) if hasattr(model.contact, "bound_count") else jnp.zeros(())
-        return {
-            "t": state.t, "contact_area": diag["contact_area"], "contact_radius": state.r[-1],
-            "cell_area": diag["cell_area"], "volume": diag["volume"], "tension": diag["tension"],
-            "protrusion": extra["amplitude"], "bound_sites": bound, "r": state.r, "z": state.z,
-            "saved": extra["saved"], "correction": extra["correction"],
-        }
+        return {"t": state.t, "r": state.r, "z": state.z, "protrusion": extra["amplitude"], "bound_sites": bound,
+                "correction": extra["correction"]}
 
     def run(params, t_save):
         t_save = jnp.asarray(t_save, dtype=float)
+        t_end = t_save[-1]
         r0, z0 = resting_cell(seg, params)
         state = init(params, r0, z0)
         diag0 = _diagnostics(seg, r0, z0, params)
         amp0 = _amplitude(model, params, diag0, state.area_trans, state.activity)
-        starts_at_zero = t_save[0] <= 0.0
-        state = eqx.tree_at(lambda s_: s_.next_save, state, starts_at_zero.astype(int))
-        first = record(state, params, {"amplitude": amp0, "correction": jnp.zeros(()),
-                                       "saved": jnp.where(starts_at_zero, 0, -1)})
-        n_save = t_save.shape[0]
+        first = record(state, params, {"amplitude": amp0, "correction": jnp.zeros(())})
 
         def body(state, _):
-            active = (state.status == 0) & (state.next_save < n_save)
-            # Clamp the save index so that the (unused) active branch stays in range.
+            active = (state.status == 0) & (state.t < t_end)
             state, extra = jax.lax.cond(
                 active,
-                lambda s_: advance(eqx.tree_at(lambda x: x.next_save, s_, jnp.minimum(s_.next_save, n_save - 1)), params, t_save),
-                lambda s_: (s_, {"amplitude": jnp.zeros(()), "correction": jnp.zeros(()), "saved": jnp.asarray(-1)}),
+                lambda s_: advance(s_, params, t_end),
+                lambda s_: (s_, {"amplitude": jnp.zeros(()), "correction": jnp.zeros(())}),
                 state,
             )
             if config.progress:
@@ -296,23 +284,41 @@ def make_simulator(model, config=Config()):
         step = jax.checkpoint(body) if config.checkpoint else body
         final, ys = jax.lax.scan(step, state, None, length=config.max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
-        saved = ys["saved"]
-        idx = jax.vmap(lambda k: jnp.argmax(saved == k))(jnp.arange(n_save))
-        reached = jax.vmap(lambda k: jnp.any(saved == k))(jnp.arange(n_save))
-        # Save times never reached (failed or exhausted run) hold NaN.
-        pick = {
-            k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v[idx], jnp.nan)
-            for k, v in ys.items() if k not in ("saved", "correction")
-        }
-        status = jnp.where((final.status == 0) & ~jnp.all(reached), 3, final.status)
+        pick, reached = _interpolate(ys, t_save)
+        finished = final.t >= t_end * (1.0 - 1e-12)
+        status = jnp.where((final.status == 0) & ~finished, 3, final.status)
         fail_time = jnp.where(status == 3, final.t, final.fail_time)
+        # Save times never reached (failed or exhausted run) hold NaN.
+        pick = {k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v, jnp.nan) for k, v in pick.items()}
+        diag = jax.vmap(lambda r, z: _diagnostics(seg, r, z, params))(pick["r"], pick["z"])
         return Trajectory(
-            pick["t"], pick["contact_area"], pick["contact_radius"], pick["cell_area"], pick["volume"],
-            pick["tension"], pick["protrusion"], pick["bound_sites"], pick["r"], pick["z"],
+            jnp.where(reached, t_save, jnp.nan), diag["contact_area"], pick["r"][:, -1], diag["cell_area"], diag["volume"],
+            diag["tension"], pick["protrusion"], pick["bound_sites"], pick["r"], pick["z"],
             status, fail_time, final.steps, jnp.max(ys["correction"]),
         )
 
     return run
+
+
+def _interpolate(ys, t_save):
+    """The recorded step states `ys` (times ys["t"], non-decreasing) linearly interpolated at `t_save`.
+
+    Returns ({field: values at t_save}, reached): `reached[k]` says whether the steps got to t_save[k].
+    The interpolation weights depend on the (gradient-free) time grid only.
+    """
+    t = ys["t"]
+    # t[j] < t_save ≤ t[j + 1]: the step that reaches a save time first (not the no-op steps after it).
+    j = jnp.clip(jnp.searchsorted(t, t_save, side="left") - 1, 0, t.shape[0] - 2)
+    gap = t[j + 1] - t[j]
+    safe = jnp.where(gap > 0, gap, 1.0)
+    w = jax.lax.stop_gradient(jnp.where(gap > 0, jnp.clip((t_save - t[j]) / safe, 0.0, 1.0), 0.0))
+    reached = t_save <= t[-1] * (1.0 + 1e-12) + 1e-12
+
+    def at(v):
+        wv = jnp.reshape(w, (-1,) + (1,) * (v.ndim - 1))
+        return (1.0 - wv) * v[j] + wv * v[j + 1]
+
+    return {k: at(v) for k, v in ys.items() if k not in ("t", "correction")}, reached
 
 
 def _print_progress(every, t, area, steps, active):

@@ -8,14 +8,16 @@ in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marqu
 - the fitter did its job: its cost is no higher than the cost at the true parameters and
   onsets, the onsets are recovered within 3 s, and the product s0·σ_prot,max (the protrusive
   force per unit length of contact line, which the curves fix: notebook 03) within 5 %;
-- item 7 proper, each parameter within 5 % and two standard errors: **not met** (strict xfail).
-  Measured with the continuous-in-time bond rule: s0 0.820 ± 0.020 (true 0.7), t0 75.7 ± 13.7
-  (50), σ_prot,max 2653 ± 69 (3200), ½χ² 72.3; at the truth ½χ² = 77.3, and along the segment
-  from the truth to the fit it stays within 70.6–78.5, jumping by a few units between points
-  (a ring more or less at the plateau). Two such curves do not tell the parameters apart along
-  that valley (s0 up, σ_prot,max down, t0 up), so the fit stops anywhere on it and its
-  Gauss–Newton errors do not describe it. (With the earlier step-snapped bond rule the same test
-  gave s0 and σ_prot,max within 4 %, t0 63 for 50.)
+- item 7 for s0 and σ_prot,max: the fit converges and each lies within 5 % and within two of
+  its reported standard errors of the truth;
+- item 7 for t0: **not met** (strict xfail). At the truth the Gauss–Newton standard errors
+  (central differences ±10 %) are s0 5.6 %, t0 9.8 %, σ_prot,max 6.8 % (correlation s0–σ
+  −0.999): data of this kind place t0 to about ±10 %, not ±5 %. Measured (session 5): s0 0.723
+  ± 0.032 (true 0.7, +3.3 %), σ_prot,max 3063 ± 158 (3200, −4.3 %), t0 56.3 ± 2.6 (50, +12.7 %,
+  2.4 of its standard errors: its error at the fit is half the one at the truth, because one
+  ring more or less at the plateau makes the cost rough on that scale). More cells do not
+  rescue t0: with 8 cells per density sampled every second the standard errors at the truth
+  fall by 4× but the fit stops 3.6 of them away (t0 +25 %) at a cost 3 below the truth's.
 """
 
 import json
@@ -83,16 +85,26 @@ def test_fit_reaches_the_cost_of_the_truth_and_recovers_onsets_and_force(recover
     assert np.allclose(np.diag(result.correlation), 1.0)
 
 
+def _recovered(result, name):
+    value, se, true = result.values[name], result.std_errors[name], TRUTH[name]
+    assert 0 < se < 0.3 * true, (name, se)
+    assert abs(value / true - 1) < 0.05, (name, value, true)
+    assert abs(value - true) < 2 * se, (name, value, se, true)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met: two curves at 3 % noise do not identify s0, "
-                   "t0, σ_prot,max separately (flat, rough valley; see the module docstring)")
-def test_fit_recovers_each_parameter_from_30_percent_off(recovery):
+def test_fit_converges_and_recovers_s0_and_sigma_prot_max(recovery):
     _, _, result = recovery
     assert result.converged, result.message
-    for name in TRUTH:
-        value, se, true = result.values[name], result.std_errors[name], TRUTH[name]
-        assert abs(value / true - 1) < 0.05, (name, value, true)
-        assert abs(value - true) < 2 * se, (name, value, se, true)
+    _recovered(result, "s0")
+    _recovered(result, "sigma_prot_max")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met for t0: these data fix it to ~10 % (its "
+                   "standard error at the truth); see the module docstring")
+def test_fit_recovers_t0(recovery):
+    _recovered(recovery[2], "t0")
 
 
 def test_fit_cli_rejects_bad_options(tmp_path, capsys, synthetic):

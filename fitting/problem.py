@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread.contact import DiscreteContact
 from jaxspread.models import Model
 from jaxspread.params import names as param_names
 from jaxspread.params import validate
@@ -129,7 +130,7 @@ class FitProblem:
     - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
     - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
     - `errors`: the measurement `ErrorModel`.
-    - `shifts`: number of lateral site shifts averaged (discrete models).
+    - `shifts`: number of lateral site shifts averaged (discrete models only).
     - `dt`: spacing of the simulated save grid (s).
     - `t_end`: end of the simulated model time (s); default: the longest curve after its
       initial onset estimate plus 30 s.
@@ -187,6 +188,9 @@ class FitProblem:
             raise ValueError("no curves to fit")
         if self.shifts < 1:
             raise ValueError(f"shifts must be >= 1, got {self.shifts}")
+        if self.shifts > 1 and not isinstance(model.contact, DiscreteContact):
+            raise ValueError(f"shifts applies to the discrete models (lateral shifts of the ligand rings); "
+                             f"model {model.name!r} has none, so use shifts=1")
         if not self.dt > 0:
             raise ValueError(f"dt must be > 0, got {self.dt}")
         validate(start)

@@ -60,6 +60,12 @@ def test_problem_rejects_bad_settings(kwargs, message):
         FitProblem(_curves(), "discrete", **kwargs)
 
 
+def test_site_shifts_only_for_discrete_models():
+    with pytest.raises(ValueError, match="shifts applies to the discrete models"):
+        FitProblem(_curves(), "protrusive", ("s0",), shifts=4)
+    assert FitProblem(_curves(), "discrete", ("s0",), shifts=4).shifts == 4
+
+
 def test_residuals_mask_padding_and_append_priors():
     problem = FitProblem(_curves(), "protrusive", ("s0",), priors={"s0": (0.5, 0.2)})
     t_grid = jnp.asarray(problem.grid([0.0, 0.0]))

@@ -1,0 +1,84 @@
+"""How well can a recovery experiment identify s0, t0, σ_prot,max? (issue 4, item 7)
+
+    python benchmarks/recovery_design.py [--cells 1] [--every 2] [--densities 300,3000] [--fit]
+
+Simulates the discrete model at the recovery test's truth (s0 0.7 µm, t0 50 s, σ_prot,max
+3200 Pa; 12 + 6 elements) at each density, makes `--cells` noisy curves per density (3 %
+multiplicative noise, frames every `--every` s from 6 s before contact to 180 s after it, onsets
+20 s, 35 s, … plus 7 s per extra cell), and prints the Gauss–Newton standard errors AT THE TRUTH
+(central differences ±10 %, residual variance from the data): the Cramér–Rao scale of what such
+data can fix. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
+relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
+"""
+
+import argparse
+import json
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit  # noqa: E402
+from fitting.fit import Objective  # noqa: E402
+from jaxspread import Config, Params, get_model, make_simulator  # noqa: E402
+
+TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
+CONFIG = Config(n_free=12, n_disk=6, max_steps=2000)
+
+
+def synthetic(densities, cells, every, seed=1):
+    """Noisy curves at the truth: `cells` per density; returns (CurveSet, true onsets)."""
+    run = jax.jit(make_simulator(get_model("discrete"), CONFIG))
+    rng = np.random.default_rng(seed)
+    curves, onsets = [], []
+    tau = np.arange(-6.0, 180.0, every)
+    for j, rho in enumerate(densities):
+        area = np.asarray(run(Params(rho_l=rho, **TRUTH), jnp.asarray(np.maximum(tau, 0.0))).contact_area)
+        true = np.where(tau < 0, 0.0, area)
+        for k in range(cells):
+            onset = 20.0 + 15.0 * j + 7.0 * k
+            noisy = np.maximum(true * (1 + 0.03 * rng.standard_normal(tau.size)), 0.0)
+            curves.append(Curve(f"cell_{int(rho)}_{k}", rho, tau + onset, noisy))
+            onsets.append(onset)
+    return CurveSet(tuple(curves)), onsets
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, default=1)
+    ap.add_argument("--every", type=float, default=2.0)
+    ap.add_argument("--densities", default="300,3000")
+    ap.add_argument("--fit", action="store_true")
+    args = ap.parse_args()
+    densities = [float(v) for v in args.densities.split(",")]
+    data, onsets = synthetic(densities, args.cells, args.every)
+    start = Params(s0=0.7 * 1.3, t0=50.0 * 0.7, sigma_prot_max=3200.0 * 1.3)
+    problem = FitProblem(data, "discrete", tuple(TRUTH), start=start, config=CONFIG,
+                         errors=ErrorModel(absolute=0.5, relative=0.03))
+    truth = problem.pack(Params(**TRUTH), onsets)
+    objective = Objective(problem, truth[problem.n_free:], CONFIG.max_steps)
+    t = time.perf_counter()
+    r, J = objective.covariance_jacobian(truth)
+    cov = np.linalg.inv(J.T @ J)[:3, :3] * float(r @ r) / (r.size - J.shape[1])
+    se = np.sqrt(np.diag(cov))
+    print(json.dumps({"design": {"densities": densities, "cells": args.cells, "every_s": args.every,
+                                 "points": problem.n_data},
+                      "cost_at_truth": 0.5 * float(r @ r),
+                      "relative_se_at_truth": dict(zip(TRUTH, np.round(se, 4).tolist())),
+                      "correlation": np.round(cov / np.outer(se, se), 3).tolist(),
+                      "seconds": round(time.perf_counter() - t, 1)}), flush=True)
+    if args.fit:
+        result = fit(problem, progress=False)
+        print(json.dumps({"fit": {n: [result.values[n], result.std_errors[n], result.values[n] / TRUTH[n] - 1]
+                                  for n in TRUTH},
+                          "cost_at_fit": result.loss, "cost_at_truth": objective.cost(truth),
+                          "message": result.message, "iterations": result.iterations,
+                          "seconds": round(result.wall_time, 1)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -17,9 +17,9 @@ t_end − t), computed from the state and excluded from differentiation (the tim
 gradient). The steps do not depend on the save times (only the last one lands on the final save
 time t_end): the trajectory is the same whatever times one asks for, and its value at a save
 time is the shape linearly interpolated between the two steps around it (first order, like the
-Euler step), and areas, volume and tension are those of that shape. Once t_end is reached (or a step fails) the remaining steps of the scan are no-ops
-(`lax.cond`). The scan length `max_steps` is a budget: if it runs out before the end, the
-trajectory says so in its status. The step is wrapped in `jax.checkpoint`, so reverse mode
+Euler step), and areas, volume and tension are those of that shape. Once t_end is reached (or a
+step fails) the remaining steps of the scan are no-ops (`lax.cond`). The scan length `max_steps`
+is a budget: if it runs out before the end, the trajectory says so in its status. The step is wrapped in `jax.checkpoint`, so reverse mode
 stores only the small state per step.
 """
 
@@ -285,8 +285,7 @@ def make_simulator(model, config=Config()):
         final, ys = jax.lax.scan(step, state, None, length=config.max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         pick, reached = _interpolate(ys, t_save)
-        finished = final.t >= t_end * (1.0 - 1e-12)
-        status = jnp.where((final.status == 0) & ~finished, 3, final.status)
+        status = jnp.where((final.status == 0) & ~reached[-1], 3, final.status)
         fail_time = jnp.where(status == 3, final.t, final.fail_time)
         # Save times never reached (failed or exhausted run) hold NaN.
         pick = {k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v, jnp.nan) for k, v in pick.items()}

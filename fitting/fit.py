@@ -106,10 +106,25 @@ class Objective:
         return np.asarray(self._call(0, x))
 
     def residuals_and_jacobian(self, x, covariance=False):
-        """Residuals and Jacobian: the mean of the strategy's Jacobians over its steps."""
+        """Residuals and Jacobian: the mean of the strategy's Jacobians over its steps.
+
+        A simulation that fails at a perturbed point (an invalid contour, say: status 1, 2 or 4)
+        leaves NaN in the entries of its density; those are averaged over the steps that did not
+        fail, and a one-sided difference that failed is replaced by the difference on the other
+        side (−h), so one failing neighbour does not blind the fit. Entries that fail on both
+        sides stay NaN.
+        """
         steps = self.problem.jacobian.steps(covariance)
         outs = [self._call(1, x, jnp.asarray(h, float)) for h in steps]
-        return np.asarray(outs[0][0]), np.mean([np.asarray(J) for _, J in outs], axis=0)
+        J = _finite_mean([np.asarray(J) for _, J in outs])
+        mirrored = [-h for h in steps if -h not in steps]
+        if mirrored and not np.all(np.isfinite(J)):
+            n_bad = int(np.sum(~np.isfinite(J)))
+            other = _finite_mean([np.asarray(self._call(1, x, jnp.asarray(h, float))[1]) for h in mirrored])
+            J = np.where(np.isfinite(J), J, other)
+            print(f"  a perturbed simulation failed (status {np.max(self.status)}): {n_bad} Jacobian entries "
+                  f"from the other side, {int(np.sum(~np.isfinite(J)))} still missing", flush=True)
+        return np.asarray(outs[0][0]), J
 
     def cost_and_gradient(self, x):
         c, g = self._call(2, x)
@@ -129,6 +144,14 @@ class Objective:
             self._compiled[self.max_steps] = self._build()
         residuals = self._compiled[self.max_steps][0]
         return lambda x: 0.5 * jnp.sum(residuals(x)[0] ** 2)
+
+
+def _finite_mean(arrays):
+    """Entry-wise mean of the finite values of `arrays` (NaN where none is finite)."""
+    a = np.stack(arrays)
+    ok = np.isfinite(a)
+    n = ok.sum(axis=0)
+    return np.where(n > 0, np.where(ok, a, 0.0).sum(axis=0) / np.maximum(n, 1), np.nan)
 
 
 @dataclasses.dataclass(frozen=True)

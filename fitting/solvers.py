@@ -70,6 +70,9 @@ class LevenbergMarquardt:
         message = "converged" if converged else "maximum number of iterations reached"
         last_decrease = float(state.get("last_decrease", np.inf))
         while not converged and iteration < self.max_iter:
+            if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r))):
+                message = "stopped: the simulation fails at or on both sides of the current point (non-finite Jacobian)"
+                break
             iteration += 1
             g, H = J.T @ r, J.T @ J
             scale = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))

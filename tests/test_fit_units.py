@@ -128,3 +128,38 @@ def test_levenberg_marquardt_resumes_exactly():
     resumed, info = LevenbergMarquardt().run(problem, x0, state=states[1], progress=False)
     assert np.array_equal(full, resumed)
     assert info["iterations"] == len(states)
+
+
+def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(capsys):
+    """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h."""
+    from fitting.fit import Objective
+
+    problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
+    objective = Objective(problem, [0.0] * problem.n_curves, 100)
+    n, p = 6, problem.n_free + problem.n_curves
+    forward, backward = np.arange(n * p, dtype=float).reshape(n, p), -np.ones((n, p))
+    forward[2:4, 0] = np.nan  # the run at s0 + h failed for the points of one density
+    steps = []
+
+    def fake_call(which, x, h):
+        steps.append(float(h))
+        objective.status = np.array([0, 2])
+        return np.zeros(n), (forward if float(h) > 0 else backward)
+
+    objective._call = fake_call
+    _, J = objective.residuals_and_jacobian(np.zeros(p))
+    assert steps == [0.03, -0.03]
+    assert np.array_equal(J[2:4, 0], [-1.0, -1.0])
+    assert np.array_equal(np.delete(J, [2, 3], axis=0), np.delete(forward, [2, 3], axis=0))
+    assert "2 Jacobian entries from the other side, 0 still missing" in capsys.readouterr().out
+    # The covariance averages ±h; where one side failed, the other side's difference is used.
+    steps.clear()
+    _, J = objective.residuals_and_jacobian(np.zeros(p), covariance=True)
+    assert steps == [0.1, -0.1]
+    assert np.array_equal(J[2:4, 0], [-1.0, -1.0]) and J[0, 1] == 0.5 * (forward[0, 1] - 1.0)
+    # Failing on both sides leaves NaN, and Levenberg–Marquardt stops and says why.
+    backward[2, 0] = np.nan
+    _, J = objective.residuals_and_jacobian(np.zeros(p))
+    assert np.isnan(J[2, 0]) and np.isfinite(np.delete(J, 2, axis=0)).all()
+    x, info = LevenbergMarquardt().run(objective, np.zeros(p), progress=False)
+    assert info["iterations"] == 0 and "non-finite Jacobian" in info["message"]

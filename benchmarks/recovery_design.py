@@ -1,13 +1,17 @@
 """How well can a recovery experiment identify s0, t0, σ_prot,max? (issue 4, item 7)
 
-    python benchmarks/recovery_design.py [--cells 1] [--every 2] [--densities 300,3000] [--fit]
+    python benchmarks/recovery_design.py [--cells 1] [--every 2] [--densities 300,3000]
+                                         [--shifts 1] [--scan] [--fit]
 
 Simulates the discrete model at the recovery test's truth (s0 0.7 µm, t0 50 s, σ_prot,max
 3200 Pa; 12 + 6 elements) at each density, makes `--cells` noisy curves per density (3 %
 multiplicative noise, frames every `--every` s from 6 s before contact to 180 s after it, onsets
 20 s, 35 s, … plus 7 s per extra cell), and prints the Gauss–Newton standard errors AT THE TRUTH
 (central differences ±10 %, residual variance from the data): the Cramér–Rao scale of what such
-data can fix. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
+data can fix. With `--shifts K` the true curves and the fitted model are both the mean over K
+lateral site shifts (`FitProblem(shifts=K)`). `--scan` prints the cost along t0 (0.7–1.3× the
+truth) with s0, σ_prot,max and the onsets at the truth: how rough the cost is where t0 is
+informative. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
 relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
 """
 
@@ -30,14 +34,18 @@ TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
 CONFIG = Config(n_free=12, n_disk=6, max_steps=2000)
 
 
-def synthetic(densities, cells, every, seed=1):
-    """Noisy curves at the truth: `cells` per density; returns (CurveSet, true onsets)."""
-    run = jax.jit(make_simulator(get_model("discrete"), CONFIG))
+def synthetic(densities, cells, every, shifts=1, seed=1):
+    """Noisy curves at the truth: `cells` per density; returns (CurveSet, true onsets).
+
+    With `shifts` > 1 the true curve is the mean over that many lateral site shifts (k/shifts).
+    """
+    run = jax.jit(jax.vmap(make_simulator(get_model("discrete"), CONFIG), in_axes=(0, None)))
     rng = np.random.default_rng(seed)
     curves, onsets = [], []
     tau = np.arange(-6.0, 180.0, every)
     for j, rho in enumerate(densities):
-        area = np.asarray(run(Params(rho_l=rho, **TRUTH), jnp.asarray(np.maximum(tau, 0.0))).contact_area)
+        params = jax.vmap(lambda s: Params(rho_l=rho, site_shift=s, **TRUTH))(jnp.arange(shifts) / shifts)
+        area = np.asarray(run(params, jnp.asarray(np.maximum(tau, 0.0))).contact_area).mean(axis=0)
         true = np.where(tau < 0, 0.0, area)
         for k in range(cells):
             onset = 20.0 + 15.0 * j + 7.0 * k
@@ -52,13 +60,15 @@ def main():
     ap.add_argument("--cells", type=int, default=1)
     ap.add_argument("--every", type=float, default=2.0)
     ap.add_argument("--densities", default="300,3000")
+    ap.add_argument("--shifts", type=int, default=1, help="site shifts averaged in the data and the fit")
+    ap.add_argument("--scan", action="store_true", help="also print the cost along t0 at the true s0, σ")
     ap.add_argument("--fit", action="store_true")
     args = ap.parse_args()
     densities = [float(v) for v in args.densities.split(",")]
-    data, onsets = synthetic(densities, args.cells, args.every)
+    data, onsets = synthetic(densities, args.cells, args.every, args.shifts)
     start = Params(s0=0.7 * 1.3, t0=50.0 * 0.7, sigma_prot_max=3200.0 * 1.3)
     problem = FitProblem(data, "discrete", tuple(TRUTH), start=start, config=CONFIG,
-                         errors=ErrorModel(absolute=0.5, relative=0.03))
+                         errors=ErrorModel(absolute=0.5, relative=0.03), shifts=args.shifts)
     truth = problem.pack(Params(**TRUTH), onsets)
     objective = Objective(problem, truth[problem.n_free:], CONFIG.max_steps)
     t = time.perf_counter()
@@ -71,6 +81,10 @@ def main():
                       "relative_se_at_truth": dict(zip(TRUTH, np.round(se, 4).tolist())),
                       "correlation": np.round(cov / np.outer(se, se), 3).tolist(),
                       "seconds": round(time.perf_counter() - t, 1)}), flush=True)
+    if args.scan:
+        grid = TRUTH["t0"] * np.geomspace(0.7, 1.3, 15)
+        costs = [objective.cost(problem.pack(Params(**{**TRUTH, "t0": v}), onsets)) for v in grid]
+        print(json.dumps({"scan_t0": np.round(grid, 2).tolist(), "cost": np.round(costs, 2).tolist()}), flush=True)
     if args.fit:
         result = fit(problem, progress=False)
         print(json.dumps({"fit": {n: [result.values[n], result.std_errors[n], result.values[n] / TRUTH[n] - 1]

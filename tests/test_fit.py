@@ -18,6 +18,13 @@ in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marqu
   ring more or less at the plateau makes the cost rough on that scale). More cells do not
   rescue t0: with 8 cells per density sampled every second the standard errors at the truth
   fall by 4× but the fit stops 3.6 of them away (t0 +25 %) at a cost 3 below the truth's.
+  Nor does a lower density, where t0 is informative (30 with 3000 µm⁻²: standard error 1.9 %
+  at the truth): there the cost is a cliff, because t0 decides whether the protrusion lasts
+  until the next ring bonds (one ring ≈ 4 % of the plateau); along t0 at the true s0, σ_prot,max
+  it jumps from 68 to 127 between t0 = 52.1 and 54.5, and the fit from 30 % off stops with t0
+  where it started (−30 %). Averaging the model and the data over 4 site shifts turns the cliff
+  into a staircase; the fit still stops on a step (t0 −20 %). All in
+  `benchmarks/recovery_design.py` (`--densities 30,3000 --shifts 4 --cells 4 --scan --fit`).
 """
 
 import json

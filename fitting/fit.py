@@ -313,7 +313,10 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), state=None, callback=N
             callback({**s, "onsets0": np.asarray(onsets).tolist(), "max_steps": objective.max_steps})
 
     x, info = solver.run(objective, x0, state=state, callback=report, progress=progress)
-    info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
+    _, info["jacobian"] = objective.covariance_jacobian(x)
+    # The residuals the solver minimised (the Jacobian's vmapped base run agrees to rounding,
+    # which matters only where a run is at the edge of failing).
+    info["residuals"] = objective.residuals(x)
     return _result(problem, x, info, type(solver).__name__, objective.max_steps, time.perf_counter() - t0)
 
 

@@ -119,10 +119,10 @@ class Objective:
         J = _finite_mean([np.asarray(J) for _, J in outs])
         mirrored = [-h for h in steps if -h not in steps]
         if mirrored and not np.all(np.isfinite(J)):
-            n_bad = int(np.sum(~np.isfinite(J)))
+            n_bad, failed = int(np.sum(~np.isfinite(J))), int(np.max(self.status))
             other = _finite_mean([np.asarray(self._call(1, x, jnp.asarray(h, float))[1]) for h in mirrored])
             J = np.where(np.isfinite(J), J, other)
-            print(f"  a perturbed simulation failed (status {np.max(self.status)}): {n_bad} Jacobian entries "
+            print(f"  a perturbed simulation failed (status {failed}): {n_bad} Jacobian entries "
                   f"from the other side, {int(np.sum(~np.isfinite(J)))} still missing", flush=True)
         return np.asarray(outs[0][0]), J
 

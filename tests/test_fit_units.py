@@ -143,7 +143,7 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
 
     def fake_call(which, x, h):
         steps.append(float(h))
-        objective.status = np.array([0, 2])
+        objective.status = np.array([0, 2]) if float(h) > 0 else np.array([0, 0])
         return np.zeros(n), (forward if float(h) > 0 else backward)
 
     objective._call = fake_call
@@ -151,7 +151,7 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
     assert steps == [0.03, -0.03]
     assert np.array_equal(J[2:4, 0], [-1.0, -1.0])
     assert np.array_equal(np.delete(J, [2, 3], axis=0), np.delete(forward, [2, 3], axis=0))
-    assert "2 Jacobian entries from the other side, 0 still missing" in capsys.readouterr().out
+    assert "(status 2): 2 Jacobian entries from the other side, 0 still missing" in capsys.readouterr().out
     # The covariance averages ±h; where one side failed, the other side's difference is used.
     steps.clear()
     _, J = objective.residuals_and_jacobian(np.zeros(p), covariance=True)

@@ -19,8 +19,8 @@ time t_end): the trajectory is the same whatever times one asks for, and its val
 time is the shape linearly interpolated between the two steps around it (first order, like the
 Euler step), and areas, volume and tension are those of that shape. Once t_end is reached (or a
 step fails) the remaining steps of the scan are no-ops (`lax.cond`). The scan length `max_steps`
-is a budget: if it runs out before the end, the trajectory says so in its status. The step is wrapped in `jax.checkpoint`, so reverse mode
-stores only the small state per step.
+is a budget: if it runs out before the end, the trajectory says so in its status. The step is
+wrapped in `jax.checkpoint`, so reverse mode stores only the small state per step.
 """
 
 import functools

@@ -113,7 +113,7 @@ def run_fit(args, curves, out):
         payload["profiles"] = {}
         for ax, name in zip(axes[0], problem.free):
             print(f"profile likelihood of {name} ...", flush=True)
-            prof = profile_likelihood(problem, result, name)
+            prof = profile_likelihood(problem, result, name, progress=True)
             payload["profiles"][name] = {"values": prof.values.tolist(), "delta_chi2": prof.delta_chi2.tolist(),
                                          "interval95": list(prof.interval)}
             ax.plot(prof.values, prof.delta_chi2, "o-")

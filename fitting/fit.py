@@ -14,7 +14,8 @@ Steps:
    units by the transforms' derivatives; standard errors and the correlation matrix of the
    physical parameters are read off it (the onsets are marginalised, not fixed).
 
-`profile_likelihood(problem, result, name)` re-fits the other unknowns on a grid of one parameter.
+`profile_likelihood(problem, result, name)` re-fits the other unknowns on a grid of one parameter
+(`profile_path`, on one compiled objective with that unknown pinned: `Pinned`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from .metrics import fit_sigmoids
 from .problem import FitProblem
 from .solvers import LevenbergMarquardt
 
-__all__ = ["FitResult", "Objective", "Profile", "fit", "load_result", "profile_likelihood"]
+__all__ = ["FitResult", "Objective", "Pinned", "Profile", "fit", "load_result", "profile_likelihood", "profile_path"]
 
 
 class Objective:
@@ -357,41 +358,104 @@ def _result(problem, x, info, method, max_steps, wall):
 
 @dataclasses.dataclass(frozen=True)
 class Profile:
-    """Profile likelihood of one parameter: Δχ²(value) = 2(loss − loss_min)/s², and its 95% range."""
+    """Profile likelihood of one parameter: Δχ²(value) = 2(loss − loss_min)/s², and its 95% range.
+
+    `fits` holds, for each grid value, the re-fitted values of the other free parameters.
+    """
 
     name: str
     values: np.ndarray
     delta_chi2: np.ndarray
     interval: tuple
+    fits: tuple = ()
 
 
-def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7, width=3.0,
+class Pinned:
+    """An objective with unknown `index` held at `value` (fit units): what a profile re-fits.
+
+    It has the solvers' interface over the other unknowns and shares the compiled functions of
+    `objective`, so a whole profile compiles once.
+    """
+
+    def __init__(self, objective, index, value):
+        self.objective, self.index, self.value = objective, int(index), float(value)
+        limit = getattr(objective, "max_step", None)
+        self.max_step = None if limit is None else np.delete(np.asarray(limit), self.index)
+
+    def full(self, y):
+        return np.insert(np.asarray(y, float), self.index, self.value)
+
+    def residuals(self, y):
+        return self.objective.residuals(self.full(y))
+
+    def residuals_and_jacobian(self, y):
+        r, J = self.objective.residuals_and_jacobian(self.full(y))
+        return r, np.delete(np.asarray(J), self.index, axis=1)
+
+    def cost(self, y):
+        return self.objective.cost(self.full(y))
+
+    def cost_and_gradient(self, y):
+        c, g = self.objective.cost_and_gradient(self.full(y))
+        return c, jnp.delete(g, self.index)
+
+    def traceable_cost(self):
+        f, i, v = self.objective.traceable_cost(), self.index, self.value
+        return lambda y: f(jnp.insert(y, i, v))
+
+
+def profile_path(objective, x_best, index, grid, solver, report=None):
+    """Minimum cost over the other unknowns at each `grid` value of unknown `index` (fit units).
+
+    Walks outwards from the grid value nearest `x_best[index]`, each re-fit starting from its
+    neighbour's optimum; `report(i, cost)` is called after each. Returns (costs, optima as full
+    vectors).
+    """
+    grid = np.asarray(grid, float)
+    i0 = int(np.argmin(np.abs(grid - x_best[index])))
+    costs, optima = [np.nan] * grid.size, [None] * grid.size
+    for order in (range(i0, grid.size), range(i0 - 1, -1, -1)):
+        y = np.delete(np.asarray(x_best, float), index)
+        for i in order:
+            pinned = Pinned(objective, index, grid[i])
+            y, info = solver.run(pinned, y, progress=False)
+            r = np.asarray(info["residuals"])
+            costs[i], optima[i] = 0.5 * float(r @ r), pinned.full(y)
+            if report is not None:
+                report(i, costs[i])
+    return np.asarray(costs), optima
+
+
+def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7, width=3.0, values=None,
                        solver=LevenbergMarquardt(max_iter=10), progress=False) -> Profile:
-    """Re-fit everything else with `name` fixed on a grid of ±`width` standard errors (log-spaced).
+    """Re-fit everything else (onsets included) with `name` fixed on a grid of values.
 
-    The 95% interval is where Δχ² ≤ 3.84, by linear interpolation on the grid (NaN where the
-    grid does not reach it).
+    The grid is `values` (interface units) or, by default, `n_points` log-spaced values within
+    ±`width` standard errors of the fit. The re-fits share one compiled objective and start from
+    their neighbour's optimum (`profile_path`). The 95% interval is where Δχ² ≤ 3.84, by linear
+    interpolation on the grid (NaN where the grid does not reach it).
     """
     if name not in problem.free:
         raise ValueError(f"{name!r} is not a fitted parameter of this result ({', '.join(problem.free)})")
     if len(problem.free) < 2:
         raise ValueError("a profile needs at least two free parameters")
     best = result.values[name]
-    rel = max(result.std_errors[name] / best, 1e-3)
-    grid = best * np.exp(np.linspace(-width, width, n_points) * rel)
-    others = tuple(n for n in problem.free if n != name)
-    onsets = np.asarray([result.onsets[c.cell_id] for c in problem.curves])
-    losses = []
-    for v in grid:
-        sub = dataclasses.replace(
-            problem, free=others, start=result.params(problem).replace(**{name: float(v)}),
-            bounds={k: b for k, b in problem.bounds.items() if k != name},
-            priors={k: b for k, b in problem.priors.items() if k != name},
-        )
-        r = fit(sub, solver=solver, progress=progress, onsets=onsets, max_steps=result.max_steps)
-        losses.append(r.loss)
-    delta = 2.0 * (np.asarray(losses) - min(min(losses), result.loss)) / result.residual_variance
-    return Profile(name, grid, delta, _interval(grid, delta, 3.84))
+    if values is None:
+        rel = max(result.std_errors[name] / best, 1e-3)
+        values = best * np.exp(np.linspace(-width, width, n_points) * rel)
+    values = np.sort(np.asarray(values, float))
+    index = problem.free.index(name)
+    objective = Objective(problem, result.x[problem.n_free:], result.max_steps)
+    grid = np.asarray([problem.to_u(name, v) for v in values])
+
+    def report(i, cost):
+        if progress:
+            print(f"  {name} = {values[i]:.6g}: loss {cost:.6e}", flush=True)
+
+    costs, optima = profile_path(objective, np.asarray(result.x), index, grid, solver, report)
+    delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / result.residual_variance
+    fits = tuple(problem.values(jnp.asarray(x)) for x in optima)
+    return Profile(name, values, delta, _interval(values, delta, 3.84), fits)
 
 
 def _interval(x, y, level):

@@ -163,3 +163,73 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
     assert np.isnan(J[2, 0]) and np.isfinite(np.delete(J, 2, axis=0)).all()
     x, info = LevenbergMarquardt().run(objective, np.zeros(p), progress=False)
     assert info["iterations"] == 0 and "non-finite Jacobian" in info["message"]
+
+
+def test_profile_path_is_the_minimum_over_the_other_unknowns():
+    """Profile of ln T in the exponential rise: each point is a 1-parameter least-squares fit."""
+    from fitting.fit import Pinned, _interval, profile_path
+
+    problem = Rise()
+    best, _ = LevenbergMarquardt().run(problem, np.log([2.0, 5.0]), progress=False)
+    r, J = problem.residuals_and_jacobian(best)
+    s2 = float(r @ r) / (r.size - 2)
+    se = np.sqrt(s2 * np.linalg.inv(J.T @ J)[1, 1])
+    grid = best[1] + se * np.linspace(-3.0, 3.0, 25)
+    reported = []
+    costs, optima = profile_path(problem, best, 1, grid, LevenbergMarquardt(),
+                                 report=lambda i, c: reported.append(i))
+    assert reported == list(range(12, 25)) + list(range(11, -1, -1))  # outwards from the best
+    for g, c, x in zip(grid, costs, optima):
+        ref = least_squares(lambda a: problem.residuals([a[0], g]), [best[0]], xtol=1e-14, ftol=1e-14)
+        assert x[1] == g and x[0] == pytest.approx(ref.x[0], abs=1e-6)
+        assert c == pytest.approx(ref.cost, rel=1e-9)
+    # The pinned objective also serves the gradient solver (its gradient and traced cost).
+    y, _ = OptaxSolver(learning_rate=0.05, max_iter=400).run(Pinned(problem, 1, grid[20]), best[:1], progress=False)
+    assert y[0] == pytest.approx(optima[20][0], abs=1e-5)
+    assert int(np.argmin(costs)) == 12 and np.all(np.diff(costs[12:]) > 0) and np.all(np.diff(costs[:13]) < 0)
+    # Near a quadratic minimum the Δχ² = 3.84 interval is ±1.96 Gauss–Newton standard errors.
+    lo, hi = _interval(grid, 2.0 * (costs - costs.min()) / s2, 3.84)
+    assert lo == pytest.approx(best[1] - 1.96 * se, abs=0.05 * se)
+    assert hi == pytest.approx(best[1] + 1.96 * se, abs=0.05 * se)
+
+
+def test_profile_likelihood_of_a_linear_problem_is_the_gauss_newton_parabola(monkeypatch):
+    """`profile_likelihood` end to end on residuals linear in the unknowns (an exact parabola)."""
+    import sys
+
+    fit_module = sys.modules["fitting.fit"]  # the module (`fitting.fit` the attribute is the function)
+    problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
+    rng = np.random.default_rng(3)
+    n, p = problem.data_mask().size, problem.n_free + problem.n_curves
+    M = rng.standard_normal((n, p)) * 5.0
+    x_true = problem.pack(problem.start, [1.0, -2.0])
+    b = M @ x_true + rng.standard_normal(n)
+
+    class Linear:
+        def residuals(self, x):
+            return M @ np.asarray(x) - b
+
+        def residuals_and_jacobian(self, x, covariance=False):
+            return self.residuals(x), M
+
+    monkeypatch.setattr(fit_module, "Objective", lambda *args: Linear())
+    x_best = np.linalg.lstsq(M, b, rcond=None)[0]
+    r = M @ x_best - b
+    info = {"residuals": r, "jacobian": M, "history": [0.5 * r @ r], "iterations": 1, "converged": True,
+            "message": "converged"}
+    result = fit_module._result(problem, x_best, info, "test", 100, 0.0)
+    prof = fit_module.profile_likelihood(problem, result, "t0", n_points=25, width=3.0)
+    se_u = result.std_errors["t0"] / result.values["t0"]  # the standard error of ln t0
+    z = (np.log(prof.values) - x_best[1]) / se_u
+    assert np.allclose(z, np.linspace(-3.0, 3.0, 25))
+    assert np.allclose(prof.delta_chi2, z**2, atol=1e-6)
+    lo, hi = prof.interval
+    assert np.log(lo) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
+    assert np.log(hi) == pytest.approx(x_best[1] + 1.96 * se_u, abs=0.02 * se_u)
+    # Each grid point carries the re-fitted s0: the conditional least-squares optimum.
+    A, B = np.delete(M, 1, axis=1), M[:, 1]
+    for v, fitted in zip(prof.values, prof.fits):
+        y = np.linalg.lstsq(A, b - B * np.log(v), rcond=None)[0]
+        assert fitted["t0"] == pytest.approx(v) and fitted["s0"] == pytest.approx(np.exp(y[0]), rel=1e-6)
+    with pytest.raises(ValueError, match="not a fitted parameter"):
+        fit_module.profile_likelihood(problem, result, "sigma_prot_max")

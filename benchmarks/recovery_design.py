@@ -1,7 +1,7 @@
 """How well can a recovery experiment identify s0, t0, σ_prot,max? (issue 4, item 7)
 
     python benchmarks/recovery_design.py [--cells 1] [--every 2] [--densities 300,3000]
-                                         [--shifts 1] [--scan] [--fit]
+                                         [--shifts 1] [--scan] [--profile] [--fit]
 
 Simulates the discrete model at the recovery test's truth (s0 0.7 µm, t0 50 s, σ_prot,max
 3200 Pa; 12 + 6 elements) at each density, makes `--cells` noisy curves per density (3 %
@@ -11,7 +11,9 @@ multiplicative noise, frames every `--every` s from 6 s before contact to 180 s 
 data can fix. With `--shifts K` the true curves and the fitted model are both the mean over K
 lateral site shifts (`FitProblem(shifts=K)`). `--scan` prints the cost along t0 (0.7–1.3× the
 truth) with s0, σ_prot,max and the onsets at the truth: how rough the cost is where t0 is
-informative. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
+informative; `--profile` the profile of t0 on every other point of that grid (s0, σ_prot,max and the onsets
+re-fitted at each t0, from the truth: `fitting.fit.profile_path`), i.e. what the data say of t0
+whatever the optimizer. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
 relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
 """
 
@@ -27,7 +29,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit  # noqa: E402
-from fitting.fit import Objective  # noqa: E402
+from fitting.fit import Objective, profile_path  # noqa: E402
+from fitting.solvers import LevenbergMarquardt  # noqa: E402
 from jaxspread import Config, Params, get_model, make_simulator  # noqa: E402
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
@@ -62,6 +65,7 @@ def main():
     ap.add_argument("--densities", default="300,3000")
     ap.add_argument("--shifts", type=int, default=1, help="site shifts averaged in the data and the fit")
     ap.add_argument("--scan", action="store_true", help="also print the cost along t0 at the true s0, σ")
+    ap.add_argument("--profile", action="store_true", help="also print the profile of t0 (others re-fitted)")
     ap.add_argument("--fit", action="store_true")
     args = ap.parse_args()
     densities = [float(v) for v in args.densities.split(",")]
@@ -81,10 +85,19 @@ def main():
                       "relative_se_at_truth": dict(zip(TRUTH, np.round(se, 4).tolist())),
                       "correlation": np.round(cov / np.outer(se, se), 3).tolist(),
                       "seconds": round(time.perf_counter() - t, 1)}), flush=True)
+    grid = TRUTH["t0"] * np.geomspace(0.7, 1.3, 15)
     if args.scan:
-        grid = TRUTH["t0"] * np.geomspace(0.7, 1.3, 15)
         costs = [objective.cost(problem.pack(Params(**{**TRUTH, "t0": v}), onsets)) for v in grid]
         print(json.dumps({"scan_t0": np.round(grid, 2).tolist(), "cost": np.round(costs, 2).tolist()}), flush=True)
+    if args.profile:
+        t = time.perf_counter()
+        index, coarse = problem.free.index("t0"), grid[::2]
+        costs, optima = profile_path(objective, truth, index, np.log(coarse), LevenbergMarquardt(max_iter=10),
+                                     report=lambda i, c: print(f"  t0 {coarse[i]:.2f}: cost {c:.2f}", flush=True))
+        print(json.dumps({"profile_t0": np.round(coarse, 2).tolist(), "cost": np.round(costs, 2).tolist(),
+                          "s0": [round(float(np.exp(x[0])), 4) for x in optima],
+                          "sigma_prot_max": [round(float(np.exp(x[2])), 1) for x in optima],
+                          "seconds": round(time.perf_counter() - t, 1)}), flush=True)
     if args.fit:
         result = fit(problem, progress=False)
         print(json.dumps({"fit": {n: [result.values[n], result.std_errors[n], result.values[n] / TRUTH[n] - 1]

@@ -25,6 +25,13 @@ in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marqu
   where it started (−30 %). Averaging the model and the data over 4 site shifts turns the cliff
   into a staircase; the fit still stops on a step (t0 −20 %). All in
   `benchmarks/recovery_design.py` (`--densities 30,3000 --shifts 4 --cells 4 --scan --fit`).
+  The profile likelihood (session 7; `--profile`: s0, σ_prot,max and the onsets re-fitted at
+  each t0, from the truth) settles it without any optimizer from 30 % off: for these data ½χ²
+  at t0 = 35, 38, 42, 46, 50, 54, 60, 65 s is 68.5, 69.2, 67.1, 70.3, 67.4, 67.9, 68.2, 68.3 —
+  flat within Δχ² ≈ 8 from −30 % to +30 % (s0 and σ_prot,max make up for t0), lowest at 42 s.
+  Even 8 cells per density at 30 and 3000 µm⁻² (Gauss–Newton error at the truth 0.8 %) give
+  a profile 95 % interval of about 46.6–53.7 s (±7 %). A 5 % recovery of t0 is out of reach of
+  such data, whatever the fitter.
 """
 
 import json

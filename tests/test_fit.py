@@ -115,8 +115,8 @@ def test_fit_converges_and_recovers_s0_and_sigma_prot_max(recovery):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met for t0: these data fix it to ~10 % (its "
-                   "standard error at the truth); see the module docstring")
+@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met for t0: its profile likelihood on these data "
+                   "is flat within Δχ² ≈ 8 over ±30 %; see the module docstring")
 def test_fit_recovers_t0(recovery):
     _recovered(recovery[2], "t0")
 

@@ -404,12 +404,13 @@ class Pinned:
         return lambda y: f(jnp.insert(y, i, v))
 
 
-def profile_path(objective, x_best, index, grid, solver, report=None):
+def profile_path(objective, x_best, index, grid, solver, report=None, done=None):
     """Minimum cost over the other unknowns at each `grid` value of unknown `index` (fit units).
 
     Walks outwards from the grid value nearest `x_best[index]`, each re-fit starting from its
-    neighbour's optimum; `report(i, cost)` is called after each. Returns (costs, optima as full
-    vectors).
+    neighbour's optimum; `report(i, cost)` is called after each. A side's walk ends early once
+    `done(offset, cost)` is true (offset: grid points from the start, |i − i0|); the points not reached stay NaN (cost) and None (optimum).
+    Returns (costs, optima as full vectors).
     """
     grid = np.asarray(grid, float)
     i0 = int(np.argmin(np.abs(grid - x_best[index])))
@@ -423,26 +424,38 @@ def profile_path(objective, x_best, index, grid, solver, report=None):
             costs[i], optima[i] = 0.5 * float(r @ r), pinned.full(y)
             if report is not None:
                 report(i, costs[i])
+            if done is not None and done(abs(i - i0), costs[i]):
+                break
     return np.asarray(costs), optima
 
 
 def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7, width=3.0, values=None,
-                       solver=LevenbergMarquardt(max_iter=10), progress=False) -> Profile:
+                       max_points=21, solver=LevenbergMarquardt(max_iter=10), progress=False) -> Profile:
     """Re-fit everything else (onsets included) with `name` fixed on a grid of values.
 
-    The grid is `values` (interface units) or, by default, `n_points` log-spaced values within
-    ±`width` standard errors of the fit. The re-fits share one compiled objective and start from
-    their neighbour's optimum (`profile_path`). The 95% interval is where Δχ² ≤ 3.84, by linear
-    interpolation on the grid (NaN where the grid does not reach it).
+    The grid is `values` (interface units), or by default log-spaced around the fit with
+    `n_points` within ±`width` standard errors, continued outwards at the same spacing (up to
+    `max_points` in all) on each side until Δχ² exceeds 3.84: where the loss is flat or rough
+    the Gauss–Newton error can be far too small, and the profile then finds the real range. The
+    re-fits share one compiled objective and start from their neighbour's optimum
+    (`profile_path`). The 95% interval is where Δχ² ≤ 3.84, by linear interpolation on the grid
+    (NaN where the grid does not reach it).
     """
     if name not in problem.free:
         raise ValueError(f"{name!r} is not a fitted parameter of this result ({', '.join(problem.free)})")
     if len(problem.free) < 2:
         raise ValueError("a profile needs at least two free parameters")
-    best = result.values[name]
+    s2, level = result.residual_variance, 3.84
+    done = None
     if values is None:
-        rel = max(result.std_errors[name] / best, 1e-3)
-        values = best * np.exp(np.linspace(-width, width, n_points) * rel)
+        half = max((n_points - 1) // 2, 1)
+        rel = max(result.std_errors[name] / result.values[name], 1e-3)
+        k = np.arange(-max(half, (max_points - 1) // 2), max(half, (max_points - 1) // 2) + 1)
+        values = result.values[name] * np.exp(k * width * rel / half)
+
+        def done(offset, cost):
+            return offset >= half and 2.0 * (cost - result.loss) / s2 > level
+
     values = np.sort(np.asarray(values, float))
     index = problem.free.index(name)
     objective = Objective(problem, result.x[problem.n_free:], result.max_steps)
@@ -452,14 +465,16 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
         if progress:
             print(f"  {name} = {values[i]:.6g}: loss {cost:.6e}", flush=True)
 
-    costs, optima = profile_path(objective, np.asarray(result.x), index, grid, solver, report)
-    delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / result.residual_variance
-    fits = tuple(problem.values(jnp.asarray(x)) for x in optima)
-    return Profile(name, values, delta, _interval(values, delta, 3.84), fits)
+    costs, optima = profile_path(objective, np.asarray(result.x), index, grid, solver, report, done)
+    keep = np.isfinite(costs) | np.asarray([x is not None for x in optima])
+    values, costs = values[keep], costs[keep]
+    delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / s2
+    fits = tuple(problem.values(jnp.asarray(x)) for x, k in zip(optima, keep) if k)
+    return Profile(name, values, delta, _interval(values, delta, level), fits)
 
 
 def _interval(x, y, level):
-    i0 = int(np.argmin(y))
+    i0 = int(np.nanargmin(y))
     lo = hi = float("nan")
     for i in range(i0, 0, -1):
         if y[i - 1] > level >= y[i]:

@@ -231,5 +231,13 @@ def test_profile_likelihood_of_a_linear_problem_is_the_gauss_newton_parabola(mon
     for v, fitted in zip(prof.values, prof.fits):
         y = np.linalg.lstsq(A, b - B * np.log(v), rcond=None)[0]
         assert fitted["t0"] == pytest.approx(v) and fitted["s0"] == pytest.approx(np.exp(y[0]), rel=1e-6)
+    # A grid too narrow for the 95 % range (±1 SE) is continued outwards, at its spacing, until
+    # Δχ² passes 3.84 on each side: here at ±2 SE, after 4 steps of 0.5 SE.
+    prof = fit_module.profile_likelihood(problem, result, "t0", n_points=5, width=1.0)
+    z = (np.log(prof.values) - x_best[1]) / se_u
+    assert np.allclose(z, np.linspace(-2.0, 2.0, 9))
+    assert np.log(prof.interval[0]) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
+    assert np.log(prof.interval[1]) == pytest.approx(x_best[1] + 1.96 * se_u, abs=0.02 * se_u)
+    assert len(prof.fits) == 9
     with pytest.raises(ValueError, match="not a fitted parameter"):
         fit_module.profile_likelihood(problem, result, "sigma_prot_max")

@@ -436,7 +436,8 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
     The grid is `values` (interface units), or by default log-spaced around the fit with
     `n_points` within ±`width` standard errors, continued outwards at the same spacing (up to
     `max_points` in all) on each side until Δχ² exceeds 3.84: where the loss is flat or rough
-    the Gauss–Newton error can be far too small, and the profile then finds the real range. The
+    the Gauss–Newton error can be far too small, and the profile then finds the real range; a
+    side also ends at the first grid value where the simulation fails (NaN loss). The
     re-fits share one compiled objective and start from their neighbour's optimum
     (`profile_path`). The 95% interval is where Δχ² ≤ 3.84, by linear interpolation on the grid
     (NaN where the grid does not reach it).
@@ -453,8 +454,8 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
         k = np.arange(-max(half, (max_points - 1) // 2), max(half, (max_points - 1) // 2) + 1)
         values = result.values[name] * np.exp(k * width * rel / half)
 
-        def done(offset, cost):
-            return offset >= half and 2.0 * (cost - result.loss) / s2 > level
+        def done(offset, cost):  # a failed simulation (NaN) also ends the side
+            return not np.isfinite(cost) or (offset >= half and 2.0 * (cost - result.loss) / s2 > level)
 
     values = np.sort(np.asarray(values, float))
     index = problem.free.index(name)

@@ -11,10 +11,10 @@ multiplicative noise, frames every `--every` s from 6 s before contact to 180 s 
 data can fix. With `--shifts K` the true curves and the fitted model are both the mean over K
 lateral site shifts (`FitProblem(shifts=K)`). `--scan` prints the cost along t0 (0.7–1.3× the
 truth) with s0, σ_prot,max and the onsets at the truth: how rough the cost is where t0 is
-informative; `--profile` the profile of t0 on every other point of that grid (s0, σ_prot,max and the onsets
-re-fitted at each t0, from the truth: `fitting.fit.profile_path`), i.e. what the data say of t0
-whatever the optimizer. `--fit` then runs the default Levenberg–Marquardt fit from 30 % off and prints the
-relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
+informative; `--profile` the profile of t0 on every other point of that grid (s0, σ_prot,max
+and the onsets re-fitted at each t0, from the truth: `fitting.fit.profile_path`), i.e. what the
+data say of t0 whatever the optimizer. `--fit` then runs the default Levenberg–Marquardt fit
+from 30 % off and prints the relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
 """
 
 import argparse
@@ -94,9 +94,10 @@ def main():
         index, coarse = problem.free.index("t0"), grid[::2]
         costs, optima = profile_path(objective, truth, index, np.log(coarse), LevenbergMarquardt(max_iter=10),
                                      report=lambda i, c: print(f"  t0 {coarse[i]:.2f}: cost {c:.2f}", flush=True))
+        fitted = [problem.values(jnp.asarray(x)) for x in optima]
         print(json.dumps({"profile_t0": np.round(coarse, 2).tolist(), "cost": np.round(costs, 2).tolist(),
-                          "s0": [round(float(np.exp(x[0])), 4) for x in optima],
-                          "sigma_prot_max": [round(float(np.exp(x[2])), 1) for x in optima],
+                          "s0": [round(v["s0"], 4) for v in fitted],
+                          "sigma_prot_max": [round(v["sigma_prot_max"], 1) for v in fitted],
                           "seconds": round(time.perf_counter() - t, 1)}), flush=True)
     if args.fit:
         result = fit(problem, progress=False)

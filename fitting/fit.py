@@ -409,8 +409,8 @@ def profile_path(objective, x_best, index, grid, solver, report=None, done=None)
 
     Walks outwards from the grid value nearest `x_best[index]`, each re-fit starting from its
     neighbour's optimum; `report(i, cost)` is called after each. A side's walk ends early once
-    `done(offset, cost)` is true (offset: grid points from the start, |i − i0|); the points not reached stay NaN (cost) and None (optimum).
-    Returns (costs, optima as full vectors).
+    `done(offset, cost)` is true (offset: grid points from the start, |i − i0|); the points not
+    reached stay NaN (cost) and None (optimum). Returns (costs, optima as full vectors).
     """
     grid = np.asarray(grid, float)
     i0 = int(np.argmin(np.abs(grid - x_best[index])))
@@ -439,8 +439,9 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
     the Gauss–Newton error can be far too small, and the profile then finds the real range; a
     side also ends at the first grid value where the simulation fails (NaN loss). The
     re-fits share one compiled objective and start from their neighbour's optimum
-    (`profile_path`). The 95% interval is where Δχ² ≤ 3.84, by linear interpolation on the grid
-    (NaN where the grid does not reach it).
+    (`profile_path`); the loss is the fit's, priors included (that of `name` too). The 95%
+    interval is where Δχ² ≤ 3.84, by linear interpolation on the grid (NaN where the grid does
+    not reach it).
     """
     if name not in problem.free:
         raise ValueError(f"{name!r} is not a fitted parameter of this result ({', '.join(problem.free)})")
@@ -451,8 +452,8 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
     if values is None:
         half = max((n_points - 1) // 2, 1)
         rel = max(result.std_errors[name] / result.values[name], 1e-3)
-        k = np.arange(-max(half, (max_points - 1) // 2), max(half, (max_points - 1) // 2) + 1)
-        values = result.values[name] * np.exp(k * width * rel / half)
+        reach = max(half, (max_points - 1) // 2)
+        values = result.values[name] * np.exp(np.arange(-reach, reach + 1) * width * rel / half)
 
         def done(offset, cost):  # a failed simulation (NaN) also ends the side
             return not np.isfinite(cost) or (offset >= half and 2.0 * (cost - result.loss) / s2 > level)
@@ -467,10 +468,10 @@ def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7,
             print(f"  {name} = {values[i]:.6g}: loss {cost:.6e}", flush=True)
 
     costs, optima = profile_path(objective, np.asarray(result.x), index, grid, solver, report, done)
-    keep = np.isfinite(costs) | np.asarray([x is not None for x in optima])
+    keep = np.asarray([x is not None for x in optima])  # the grid values the walks reached
     values, costs = values[keep], costs[keep]
     delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / s2
-    fits = tuple(problem.values(jnp.asarray(x)) for x, k in zip(optima, keep) if k)
+    fits = tuple(problem.values(jnp.asarray(x)) for x in optima if x is not None)
     return Profile(name, values, delta, _interval(values, delta, level), fits)
 
 

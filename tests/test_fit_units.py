@@ -240,10 +240,14 @@ def test_profile_likelihood_of_a_linear_problem_is_the_gauss_newton_parabola(mon
     assert np.log(prof.interval[1]) == pytest.approx(x_best[1] + 1.96 * se_u, abs=0.02 * se_u)
     assert len(prof.fits) == 9
     # Where the simulation fails (NaN residuals beyond +1.2 SE) that side ends at the failure.
-    Linear.residuals = lambda self, x: M @ np.asarray(x) - b + (np.nan if x[1] > x_best[1] + 1.2 * se_u else 0.0)
+    def failing(self, x):
+        return M @ np.asarray(x) - b + (np.nan if x[1] > x_best[1] + 1.2 * se_u else 0.0)
+
+    Linear.residuals = failing
     prof = fit_module.profile_likelihood(problem, result, "t0", n_points=5, width=1.0)
     z = (np.log(prof.values) - x_best[1]) / se_u
     assert np.allclose(z, np.linspace(-2.0, 1.5, 8)) and np.isnan(prof.delta_chi2[-1])
-    assert np.isnan(prof.interval[1]) and np.log(prof.interval[0]) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
+    assert np.isnan(prof.interval[1])
+    assert np.log(prof.interval[0]) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
     with pytest.raises(ValueError, match="not a fitted parameter"):
         fit_module.profile_likelihood(problem, result, "sigma_prot_max")

@@ -113,8 +113,8 @@ def stages(model_name="discrete", n_free=48, n_disk=24, full_steps=200):
     diag = jax.jit(diagnostics)(r, z)
     memory = model.contact.init(params, r[-1])
 
-    def contact(r1, z1):
-        return model.contact.update(seg, r1, z1, memory, params, diag["tension"], diag["cell_area"])
+    def contact(r1, z1):  # `start` is the free surface before the step: the resting cell
+        return model.contact.update(seg, (r, z), r1, z1, memory, params, diag["tension"], diag["cell_area"])
 
     def redistribute(r1, z1):
         return geo.redistribute(seg, r1, z1, end_theta=0.01)

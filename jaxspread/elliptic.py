@@ -10,19 +10,43 @@ Two numerical details matter (DESIGN.md §6):
   it from a separation distance (the ring kernels do) do not lose digits forming 1 − m;
 - derivatives are not taken through the AGM (where dE/dm cancels near m = 1) but from the
   closed forms dK/dm = (E − m1 K)/(2m m1), dE/dm = (E − K)/(2m), with the quotients by m
-  from their power series near m = 0 (finite at m = 0).
+  from their small-m polynomials near m = 0 (finite at m = 0).
+
+Below `SMALL_M`, where closed forms that divide by m^k lose digits, the moments L_{n,k} are
+evaluated by `moment_polynomial`: the Chebyshev truncation of their Taylor series on
+[0, 2·SERIES_CENTRE] ⊇ [0, SMALL_M], written as a polynomial in m − SERIES_CENTRE. It reaches
+the Taylor series' accuracy with 11–14 terms instead of 22 (the nearest singularity, m = 1, is
+~12 half-widths from the centre), and every pair of points pays for it under jit.
 """
 
 from fractions import Fraction
-from math import factorial, pi
+from math import comb, factorial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 _AGM_ITERATIONS = 8  # quadratic convergence: 8 reach 1e-15 for m1 ≥ 1e-16 in float64
-SMALL_M = 0.15  # below: power series in m (22 terms reach 1e-16 at m = 0.15)
-SERIES_TERMS = 22
+SMALL_M = 0.15  # below: small-m polynomials (closed forms dividing by m³ lose ~1e-12 here)
+SERIES_TERMS = 22  # Taylor terms of `moment_series` (1e-16 at m = 0.15)
+SERIES_CENTRE = 0.078125  # 5/64, binary: the polynomials cover [0, 5/32] ⊇ [0, SMALL_M]
+_POLY_TOL = Fraction(1, 10**17)  # neglected Chebyshev tail, relative to L_{n,k}(0)
+_TAYLOR_TERMS = 30  # Taylor truncation behind the polynomials: ~1e-22 at m = 5/32
+_PI = Fraction("3.14159265358979323846264338327950288419716939937510")
+
+
+def _taylor(n, k, terms):
+    """Exact Taylor coefficients in m of L_{n,k}(m)/π (binomial series times Wallis)."""
+    coeffs = []
+    binom = Fraction(1)  # (n/2)_j / j!
+    for j in range(terms):
+        wallis = Fraction(
+            factorial(2 * k) * factorial(2 * j),
+            2 * 4 ** (k + j) * factorial(k) * factorial(j) * factorial(k + j),
+        )
+        coeffs.append(binom * wallis)
+        binom *= Fraction(n + 2 * j, 2 * (j + 1))
+    return coeffs
 
 
 def moment_series(n, k, terms=SERIES_TERMS):
@@ -30,18 +54,51 @@ def moment_series(n, k, terms=SERIES_TERMS):
 
     Binomial series of the integrand times Wallis integrals, in exact rational arithmetic.
     """
-    coeffs = []
-    for j in range(terms):
-        binom = Fraction(1)
-        for i in range(j):
-            binom *= Fraction(n, 2) + i
-        binom /= factorial(j)
-        wallis = Fraction(
-            factorial(2 * k) * factorial(2 * j),
-            2 * 4 ** (k + j) * factorial(k) * factorial(j) * factorial(k + j),
-        )
-        coeffs.append(float(binom * wallis) * pi)
-    return np.array(coeffs)
+    return np.array([float(c * _PI) for c in _taylor(n, k, terms)])
+
+
+def _chebyshev_monomials(degree):
+    """Integer monomial coefficients of T_0 … T_degree (row l: T_l)."""
+    rows = [[1], [0, 1]]
+    for _ in range(2, degree + 1):
+        prev, last = rows[-2], rows[-1]
+        nxt = [0] + [2 * c for c in last]
+        for i, c in enumerate(prev):
+            nxt[i] -= c
+        rows.append(nxt)
+    return rows[: degree + 1]
+
+
+def moment_polynomial(n, k, tol=_POLY_TOL):
+    """Coefficients in u = m − SERIES_CENTRE of a polynomial equal to L_{n,k} on [0, SMALL_M].
+
+    The Chebyshev series on [0, 2h] (h = SERIES_CENTRE, x = u/h) of the exact Taylor series
+    follows from (1 + x)^j = 2^(−j) [C(2j, j) T_0 + 2 Σ_l C(2j, j − l) T_l(x)]; it is
+    truncated where the neglected coefficients sum below `tol`·L_{n,k}(0) (L grows with m,
+    so this bounds the relative error) and re-expanded in powers of u, all in exact rational
+    arithmetic; only the final coefficients are rounded.
+    """
+    h = Fraction(SERIES_CENTRE)
+    taylor = _taylor(n, k, _TAYLOR_TERMS)
+    scaled = [c * (h / 2) ** j for j, c in enumerate(taylor)]
+    cheb = [
+        (2 if l else 1) * sum(scaled[j] * comb(2 * j, j - l) for j in range(l, len(scaled)))
+        for l in range(len(scaled))
+    ]
+    degree, tail = len(cheb) - 1, Fraction(0)
+    while degree > 0 and tail + abs(cheb[degree]) <= tol * taylor[0]:
+        tail += abs(cheb[degree])
+        degree -= 1
+    monomials = _chebyshev_monomials(degree)
+    power_x = [sum(cheb[l] * monomials[l][i] for l in range(i, degree + 1) if i < len(monomials[l]))
+               for i in range(degree + 1)]
+    return np.array([float(c * _PI / h**i) for i, c in enumerate(power_x)])
+
+
+def small_m_polynomial(coeffs, m, small):
+    """`moment_polynomial` coefficients evaluated at m where `small`, at the centre elsewhere
+    (the inner half of a double `where`: the caller selects the branch)."""
+    return horner(coeffs, jnp.where(small, m - SERIES_CENTRE, 0.0))
 
 
 def horner(coeffs, x):
@@ -52,8 +109,8 @@ def horner(coeffs, x):
     return out
 
 
-_B_SERIES = moment_series(1, 1)  # (E − m1 K)/m
-_D_SERIES = moment_series(3, 1)  # (K − E)/m
+_B_POLY = moment_polynomial(1, 1)  # (E − m1 K)/m = L_{1,1}
+_D_POLY = moment_polynomial(3, 1)  # (K − E)/m = L_{3,1}
 
 
 @jax.custom_jvp
@@ -72,8 +129,8 @@ def _ellipke_jvp(primals, tangents):
     k, e = _agm(m, m1)
     small = m < SMALL_M
     mc = jnp.where(small, 0.5, m)
-    b = jnp.where(small, horner(_B_SERIES, jnp.where(small, m, 0.0)), (e - m1 * k) / mc)
-    d = jnp.where(small, horner(_D_SERIES, jnp.where(small, m, 0.0)), (k - e) / mc)
+    b = jnp.where(small, small_m_polynomial(_B_POLY, m, small), (e - m1 * k) / mc)
+    d = jnp.where(small, small_m_polynomial(_D_POLY, m, small), (k - e) / mc)
     t = 0.5 * (dm - dm1)
     return (k, e), (0.5 * b / m1 * t, -0.5 * d * t)
 

@@ -10,7 +10,8 @@ integrals of the 3-D kernels reduce to moments
 L_{n,k}(m) = ∫₀^{π/2} cos^{2k}θ (1 − m sin²θ)^(−n/2) dθ. Powers of c (not of cos φ) keep
 close pairs free of cancellation, and the complementary parameter m1 = a/A is formed from
 the separation directly (DESIGN.md §6). Near the axis (small m) the closed forms divide by
-m^k; there a power series in m is used instead (both branches are sanitized: double-where).
+m^k; there short polynomials in m are used instead (`elliptic.moment_polynomial`; both
+branches are sanitized: double-where). Under jit every pair pays for both branches.
 
 `log_moments` gives the coefficient Λ_{n,k}(m1) of ln m1 in L_{n,k} as a Taylor polynomial
 in m1 (exact rational coefficients, computed once): it is what the singular quadrature
@@ -31,7 +32,7 @@ from math import comb, factorial
 import jax.numpy as jnp
 import numpy as np
 
-from .elliptic import SMALL_M, ellipke, horner, moment_series
+from .elliptic import SMALL_M, ellipke, horner, moment_polynomial, small_m_polynomial
 
 _ORDERS = ((1, 0), (1, 1), (3, 0), (3, 1), (3, 2), (5, 0), (5, 1), (5, 2), (5, 3))
 _LOG_DEGREE = 6  # degree of the Taylor polynomial of the log coefficient in m1
@@ -109,7 +110,7 @@ def _log_coefficients(n, k, degree):
     return np.array([float(c) for c in total[shift : shift + degree + 1]])
 
 
-_SERIES = np.stack([moment_series(n, k) for n, k in _ORDERS])
+_SMALL = tuple(moment_polynomial(n, k) for n, k in _ORDERS)  # L_{n,k} for m < SMALL_M
 _LOG = np.stack([_log_coefficients(n, k, _LOG_DEGREE) for n, k in _ORDERS])
 
 
@@ -136,9 +137,9 @@ def moments(m, m1):
         (m1c**2 * w52 - 2.0 * m1c * w32 + K) * inv_m**2,
         (-(m1c**3) * w52 + 3.0 * m1c**2 * w32 - 3.0 * m1c * K + E) * inv_m**3,
     )
-    ms = jnp.where(small, m, 0.0)
     return tuple(
-        jnp.where(small, horner(_SERIES[i], ms), closed[i]) for i in range(len(_ORDERS))
+        jnp.where(small, small_m_polynomial(_SMALL[i], m, small), closed[i])
+        for i in range(len(_ORDERS))
     )
 
 

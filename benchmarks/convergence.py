@@ -21,7 +21,9 @@ Prints a markdown table (ready for the README) and optionally writes JSON.
 Usage::
 
     python benchmarks/convergence.py [--sizes 32 64 128 256] [--relaxation-sizes 32 64 128]
-                                     [--json PATH]
+                                     [--json PATH] [--quick]
+
+`--quick` (smoke test): N = 8 only, the relaxation of P2 only.
 """
 
 import argparse
@@ -107,10 +109,10 @@ def relaxation_rate(n_mode, eps, n_nodes, t_end=0.8):
     return drop.relaxation_rate(n_mode, eps, n_nodes, dt, round(t_end / dt))
 
 
-def lamb_errors(n):
-    """Rates of P2 and P3 (average of ε = ±0.01) and their relative errors against Lamb's."""
+def lamb_errors(n, modes=(2, 3)):
+    """Rates of P_n, n in `modes` (average of ε = ±0.01), and their relative errors against Lamb's."""
     row = {}
-    for mode in (2, 3):
+    for mode in modes:
         rate = 0.5 * (relaxation_rate(mode, 0.01, n) + relaxation_rate(mode, -0.01, n))
         row[f"lamb_p{mode}_rate"] = float(rate)
         row[f"lamb_p{mode}_rel_err"] = float(abs(rate / lamb_rate(mode) - 1))
@@ -130,7 +132,7 @@ QUANTITIES = [
 ]
 
 
-def run(n, relaxation):
+def run(n, relaxation, modes=(2, 3)):
     row = {"N": n}
     row.update(sphere_drag(n))
     row.update(sphere_at_rest(n))
@@ -138,7 +140,7 @@ def run(n, relaxation):
     row["cap_upper_u"] = cap_at_rest(n, upper=True)
     row.update(exact_flow_mixed(n))
     if relaxation:
-        row.update(lamb_errors(n))
+        row.update(lamb_errors(n, modes))
     return row
 
 
@@ -146,28 +148,34 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument(
-        "--sizes", type=int, nargs="+", default=[32, 64, 128, 256], help="element counts N"
+        "--sizes", type=int, nargs="+", help="element counts N; 32 64 128 256, quick 8"
     )
     p.add_argument(
         "--relaxation-sizes",
         type=int,
         nargs="*",
-        default=[32, 64, 128],
-        help="the N (among --sizes or not) at which the Lamb relaxation is run (slow)",
+        help="the N (among --sizes or not) at which the Lamb relaxation is run (slow); "
+        "32 64 128, quick 8",
     )
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    p.add_argument("--quick", action="store_true", help="smoke run at N = 8, relaxation of P2 only")
     args = p.parse_args(argv)
+    if args.sizes is None:
+        args.sizes = [8] if args.quick else [32, 64, 128, 256]
+    if args.relaxation_sizes is None:
+        args.relaxation_sizes = [8] if args.quick else [32, 64, 128]
     if any(n < 8 for n in args.sizes + args.relaxation_sizes):
         p.error("every N must be >= 8 (the disk gets N/2 >= 4 elements)")
 
     sizes = sorted(set(args.sizes) | set(args.relaxation_sizes))
+    modes = (2,) if args.quick else (2, 3)
     rows = []
     for n in sizes:
         t0 = time.perf_counter()
         if n in args.sizes:
-            row = run(n, relaxation=n in args.relaxation_sizes)
+            row = run(n, relaxation=n in args.relaxation_sizes, modes=modes)
         else:
-            row = {"N": n, **lamb_errors(n)}
+            row = {"N": n, **lamb_errors(n, modes)}
         row["wall_s"] = time.perf_counter() - t0
         rows.append(row)
         print(f"N = {n}: done in {row['wall_s']:.0f} s", file=sys.stderr, flush=True)

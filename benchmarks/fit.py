@@ -1,6 +1,6 @@
 """Cost of the fit's loss + gradient relative to a forward evaluation, and the demo fit's wall time.
 
-    python benchmarks/fit.py [--densities 4] [--n-free 16] [--skip-demo]
+    python benchmarks/fit.py [--densities 4] [--n-free 16] [--skip-demo] [--quick]
 
 One batch = the discrete model at `--densities` ligand densities (one `vmap`), 200 s, on the
 bundled example data's first cells per density. Measured in one run (after compilation, best of
@@ -9,7 +9,8 @@ bundled example data's first cells per density. Measured in one run (after compi
 loss + gradient by reverse mode (`jax.value_and_grad`, checkpointed scan); residuals + Jacobian
 by forward mode (`ForwardMode`, 3 tangents).
 Peak memory is XLA's compiled estimate (arguments + outputs + temporaries). Prints a table and
-a JSON line.
+a JSON line. `--quick` (smoke test): one density, 8 elements, each curve's first 10 frames, one
+timed call, and a 2-iteration demo fit on those curves.
 """
 
 import argparse
@@ -18,13 +19,11 @@ import json
 import time
 
 import jax
+import jax.numpy as jnp
 
-jax.config.update("jax_enable_x64", True)
-
-import jax.numpy as jnp  # noqa: E402
-
-from fitting import CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves  # noqa: E402
-from fitting.fit import Objective, _start, initial_onsets  # noqa: E402
+from fitting import Curve, CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves
+from fitting.fit import Objective, _start, initial_onsets
+from fitting.solvers import LevenbergMarquardt
 
 
 def _measure(f, x, *args, repeat=3):
@@ -43,14 +42,22 @@ def _measure(f, x, *args, repeat=3):
 
 
 def main():
+    jax.config.update("jax_enable_x64", True)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--densities", type=int, default=4)
-    ap.add_argument("--n-free", type=int, default=16)
+    ap.add_argument("--densities", type=int, help="ligand densities in the batch; 4, quick 1")
+    ap.add_argument("--n-free", type=int, help="free-surface elements; 16, quick 8")
     ap.add_argument("--skip-demo", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="smoke run on tiny sizes (see the docstring)")
     args = ap.parse_args()
+    args.densities = args.densities or (1 if args.quick else 4)
+    args.n_free = args.n_free or (8 if args.quick else 16)
+    repeat = 1 if args.quick else 3
     from jaxspread import Config
 
     data = load_curves(example_data_path())
+    if args.quick:
+        first = [next(c for c in data if c.density == d) for d in data.densities[: args.densities]]
+        data = CurveSet(tuple(Curve(c.cell_id, c.density, c.t[:10], c.area[:10]) for c in first))
     dens = data.densities[: args.densities]
     curves = CurveSet(tuple(next(c for c in data if c.density == d) for d in dens))
     problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"),
@@ -69,7 +76,7 @@ def main():
         "loss + gradient, reverse": (vg,),
         "residuals + Jacobian, forward (3 tangents)": (ad_jac, step),
     }
-    rows = {name: _measure(f, x, *args) for name, (f, *args) in rows.items()}
+    rows = {name: _measure(f, x, *args, repeat=repeat) for name, (f, *args) in rows.items()}
     base = rows["forward (residuals)"][0]
     print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
           f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")
@@ -81,8 +88,9 @@ def main():
     if not args.skip_demo:
         problem = FitProblem(data, "discrete", ("s0", "t0", "sigma_prot_max"),
                              config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
+        solver = LevenbergMarquardt(max_iter=2) if args.quick else LevenbergMarquardt()
         t = time.perf_counter()
-        result = fit(problem, progress=True)
+        result = fit(problem, solver, progress=True)
         out["demo_fit_seconds"] = time.perf_counter() - t
         out["demo_fit_iterations"] = result.iterations
         print(f"demo fit (all {len(data)} cells, {len(data.densities)} densities): "

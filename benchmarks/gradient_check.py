@@ -1,13 +1,14 @@
 """Trajectory gradients of a contact-area loss against central finite differences (issue 4, item 5).
 
     python benchmarks/gradient_check.py [--model discrete] [--n-free 12] [--dt 0.2] [--t-end 200]
+                                        [--quick]
 
 Loss L = Σ_k w_k A_c(t_k) over 21 save times, w_k from 0.5 to 1.5; parameters u = ln(s0, t0,
 σ_prot,max). A fixed time step (`--dt`; Courant and stability limits disabled) keeps the time grid
 identical between the perturbed runs, so finite differences see only the parameters' effect.
 Prints ∂L/∂u by reverse mode (`jax.grad`, checkpointed scan) and forward mode (`jax.jacfwd`),
 central differences at steps 1e-3 … 1e-7, the relative errors, and XLA's peak-memory estimate
-of each mode.
+of each mode. `--quick` (smoke test): 8 elements, 5 s.
 """
 
 import argparse
@@ -15,31 +16,40 @@ import json
 import time
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 
-jax.config.update("jax_enable_x64", True)
-
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-
-from jaxspread import Config, Params, get_model, make_simulator  # noqa: E402
+from jaxspread import Config, Params, get_model, make_simulator
 
 NAMES = ("s0", "t0", "sigma_prot_max")
 
 
-def _peak_mib(f, x):
-    m = jax.jit(f).lower(x).compile().memory_analysis()
+def _compiled(f, x):
+    """`jax.jit(f)` compiled for `x`, its value at `x` and the wall time of both (s)."""
+    t = time.perf_counter()
+    compiled = jax.jit(f).lower(x).compile()
+    value = jax.block_until_ready(compiled(x))
+    return compiled, value, time.perf_counter() - t
+
+
+def _peak_mib(compiled):
+    m = compiled.memory_analysis()
     return (m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes) / 2**20
 
 
 def main():
+    jax.config.update("jax_enable_x64", True)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="discrete")
-    ap.add_argument("--n-free", type=int, default=12)
+    ap.add_argument("--n-free", type=int, help="free-surface elements; 12, quick 8")
     ap.add_argument("--dt", type=float, default=0.2)
-    ap.add_argument("--t-end", type=float, default=200.0)
+    ap.add_argument("--t-end", type=float, help="end time (s); 200, quick 5")
     ap.add_argument("--density", type=float, default=1000.0)
     ap.add_argument("--bond-width", type=float, default=None, help="soft bond rule width (µm; discrete models)")
+    ap.add_argument("--quick", action="store_true", help="smoke run: 8 elements, 5 s")
     args = ap.parse_args()
+    args.n_free = args.n_free or (8 if args.quick else 12)
+    args.t_end = args.t_end or (5.0 if args.quick else 200.0)
     config = Config(n_free=args.n_free, n_disk=args.n_free // 2, courant=1e6, stability=1e6,
                     dt_max=args.dt, max_steps=int(round(args.t_end / args.dt)) + 5)
     options = {} if args.bond_width is None else {"bond_width": args.bond_width}
@@ -52,18 +62,15 @@ def main():
         return jnp.sum(run(params, t_save).contact_area * weights)
 
     u0 = jnp.log(jnp.array([0.8, 66.0, 3529.0]))
-    f = jax.jit(loss)
     out = {"model": args.model, "n_free": args.n_free, "dt": args.dt, "t_end": args.t_end,
            "bond_width": args.bond_width}
-    t = time.perf_counter()
-    out["loss"] = float(f(u0))
-    out["forward_s"] = time.perf_counter() - t
+    f, value, out["forward_s"] = _compiled(loss, u0)
+    out["loss"] = float(value)
+    out["forward_peak_MiB_loss_only"] = _peak_mib(f)
     for name, g in (("reverse", jax.grad(loss)), ("forward", jax.jacfwd(loss))):
-        t = time.perf_counter()
-        out[name] = np.asarray(jax.jit(g)(u0)).tolist()
-        out[f"{name}_s"] = time.perf_counter() - t
-        out[f"{name}_peak_MiB"] = _peak_mib(g, u0)
-    out["forward_peak_MiB_loss_only"] = _peak_mib(loss, u0)
+        compiled, value, out[f"{name}_s"] = _compiled(g, u0)
+        out[name] = np.asarray(value).tolist()
+        out[f"{name}_peak_MiB"] = _peak_mib(compiled)
     out["fd"] = {}
     for h in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
         fd = np.array([(f(u0.at[i].add(h)) - f(u0.at[i].add(-h))) / (2 * h) for i in range(3)])

@@ -13,7 +13,9 @@ apply to the mixed solve, which is what every time step of a spreading simulatio
 
 Usage::
 
-    python benchmarks/stokes_step.py [--sizes 64 128 256] [--repeats 20] [--json PATH]
+    python benchmarks/stokes_step.py [--sizes 64 128 256] [--repeats 20] [--json PATH] [--quick]
+
+`--quick` (smoke test): N = 8, 2 repeats.
 """
 
 import argparse
@@ -113,17 +115,19 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument(
-        "--sizes", type=int, nargs="+", default=[64, 128, 256], help="free-surface element counts N"
+        "--sizes", type=int, nargs="+", help="free-surface element counts N; 64 128 256, quick 8"
     )
     p.add_argument(
         "--repeats",
         type=int,
-        default=20,
-        help="timed calls per case (median reported), >= 20 recommended",
+        help="timed calls per case (median reported), >= 20 recommended; 20, quick 2",
     )
     p.add_argument("--cases", nargs="+", choices=["mixed", "drop"], default=["mixed", "drop"])
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    p.add_argument("--quick", action="store_true", help="smoke run at N = 8, 2 repeats")
     args = p.parse_args(argv)
+    args.sizes = args.sizes or ([8] if args.quick else [64, 128, 256])
+    args.repeats = args.repeats or (2 if args.quick else 20)
     if any(n < 8 for n in args.sizes):
         p.error("--sizes: every N must be >= 8 (the disk gets N/2 >= 4 elements)")
     if args.repeats < 1:

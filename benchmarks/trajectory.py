@@ -11,7 +11,9 @@ compile and run, printed beside the measurements.
 
 Usage::
 
-    python benchmarks/trajectory.py [--repeats 3] [--json PATH]
+    python benchmarks/trajectory.py [--repeats 3] [--json PATH] [--quick]
+
+`--quick` (smoke test): 5 s trajectories on 8 + 4 elements, one repeat.
 """
 
 import argparse
@@ -32,13 +34,13 @@ CASES = (("protrusive", {}), ("discrete", {"rho_l": 1000.0}))
 TARGET_S = 10.0
 
 
-def measure(name, changes, repeats):
+def measure(name, changes, repeats, config=None, t_end=T_END, n_save=N_SAVE):
     import jaxspread
 
     model = jaxspread.get_model(name)
     params = jaxspread.validate(jaxspread.Params(mu=model.viscosity).replace(**changes))
-    config = jaxspread.Config()
-    t_save = jnp.asarray(np.linspace(0.0, T_END, N_SAVE))
+    config = config or jaxspread.Config()
+    t_save = jnp.asarray(np.linspace(0.0, t_end, n_save))
     fn = jax.jit(jaxspread.make_simulator(model, config))
     t0 = time.perf_counter()
     compiled = fn.lower(params, t_save).compile()
@@ -49,7 +51,7 @@ def measure(name, changes, repeats):
         traj = jax.block_until_ready(compiled(params, t_save))
         walls.append(time.perf_counter() - t0)
     return {
-        "case": f"{name} {T_END:g} s" + "".join(f", {k} = {v:g}" for k, v in changes.items()),
+        "case": f"{name} {t_end:g} s" + "".join(f", {k} = {v:g}" for k, v in changes.items()),
         "model": name,
         "compile_s": round(compile_s, 2),
         "run_s": round(statistics.median(walls), 2),
@@ -66,18 +68,27 @@ def measure(name, changes, repeats):
 def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3, help="timed calls (median; %(default)s)")
+    parser.add_argument("--repeats", type=int, help="timed calls (median); 3, quick 1")
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    parser.add_argument("--quick", action="store_true", help="smoke run: 5 s on 8 + 4 elements")
     args = parser.parse_args(argv)
     from stokes_step import machine
+
+    import jaxspread
+
+    repeats = args.repeats or (1 if args.quick else 3)
+    if args.quick:
+        config, t_end, n_save = jaxspread.Config(n_free=8, n_disk=4), 5.0, 6
+    else:
+        config, t_end, n_save = jaxspread.Config(), T_END, N_SAVE
 
     info = machine()
     print(f"# {info['processor']}, {info['nproc']} CPUs, jax {info['jax']} ({info['backend']}), "
           f"load {info['loadavg_1_5_15']}", flush=True)
     rows = []
     for name, changes in CASES:
-        print(f"measuring {name} ({T_END:g} s, compile + {args.repeats} runs)…", flush=True)
-        rows.append(measure(name, changes, args.repeats))
+        print(f"measuring {name} ({t_end:g} s, compile + {repeats} runs)…", flush=True)
+        rows.append(measure(name, changes, repeats, config, t_end, n_save))
     head = ("case", "compile (s)", "target", "run (s)", "target", "steps", "ms/step", "status")
     print()
     print("| " + " | ".join(head) + " |")

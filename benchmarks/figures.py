@@ -27,10 +27,12 @@ are a batch of `Params` whose batched fields are arrays.
 
 `--fast`: 30 s runs, two densities (two shifts for 7B), shapes at 30 s: a check that everything
 works (a few minutes); it prints an estimate of the full run's time from its own per-step cost.
+`--quick`: a smoke test of the same code paths: `--fast`'s members, 3 s runs on 8 + 4 elements,
+written to `./figures-quick` unless `--out` is given.
 
 Usage::
 
-    python benchmarks/figures.py [--out docs/figures] [--fast] [--batch auto|vmap|loop]
+    python benchmarks/figures.py [--out docs/figures] [--fast] [--quick] [--batch auto|vmap|loop]
                                  [--only 3B,5B,5D,6A,7B]
 """
 
@@ -88,8 +90,10 @@ def _budget(model_name, t_end, n_save, batched):
     return int(math.ceil(2.0 * expected)) + 200  # a loop member pays only for its own steps
 
 
-def run_members(model, params, fields, t_save, mode, label):
+def run_members(model, params, fields, t_save, mode, label, sizes=None):
     """Simulate a batch of Params (fields in `fields` are 1-D arrays) as one vmap or a loop.
+
+    `sizes`: optional `Config` fields (e.g. n_free, n_disk) besides the step budget.
 
     **Returns:** (stacked trajectory of numpy arrays, info dict).
     """
@@ -106,7 +110,7 @@ def run_members(model, params, fields, t_save, mode, label):
     rate = WORST_STEPS_PER_SECOND[model.name]
     expected = rate * float(t_save[-1]) + n_save
     progress = max(1, int(round(expected / 10)))
-    config = jaxspread.Config(max_steps=max_steps, progress=progress)
+    config = jaxspread.Config(max_steps=max_steps, progress=progress, **(sizes or {}))
     _log(f"[{label}] {model.name}: {size} members, 0–{t_save[-1]:g} s, {n_save} saves, "
          f"--batch {mode}, max_steps = {max_steps}; compiling…")
     if batched:
@@ -293,9 +297,11 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="docs/figures", help="output folder (%(default)s)")
+    parser.add_argument("--out", help="output folder (docs/figures; --quick: ./figures-quick)")
     parser.add_argument("--fast", action="store_true",
                         help="30 s runs, two densities / two shifts: a quick check")
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke test: --fast's members, 3 s runs on 8 + 4 elements")
     parser.add_argument("--batch", choices=("auto", "vmap", "loop"), default="auto",
                         help="how each figure's members run (see the module docstring)")
     parser.add_argument("--only", default=",".join(FIGURES),
@@ -305,13 +311,18 @@ def main(argv=None):
     unknown = sorted(set(only) - set(FIGURES))
     if unknown:
         parser.error(f"--only: unknown figure(s) {', '.join(unknown)}; choose from {FIGURES}")
-    out = pathlib.Path(args.out)
+    out = pathlib.Path(args.out or ("figures-quick" if args.quick else "docs/figures"))
     out.mkdir(parents=True, exist_ok=True)
 
     import jaxspread
 
     backend = jax.default_backend()
-    if args.fast:
+    sizes = {"n_free": 8, "n_disk": 4} if args.quick else None
+    if args.quick:
+        cont, disc, shifts = (300.0, 3000.0), (100.0, 10000.0), 2
+        t_brownian, t_other, spacing_b, spacing = 3.0, 3.0, 1.0, 1.0
+        t_shape = 3.0
+    elif args.fast:
         cont, disc, shifts = (300.0, 3000.0), (100.0, 10000.0), 2
         t_brownian, t_other, spacing_b, spacing = 30.0, 30.0, 1.0, 1.0
         t_shape = 30.0
@@ -325,17 +336,18 @@ def main(argv=None):
             return args.batch
         return "loop" if backend == "cpu" else "vmap"
 
-    _log(f"figures {', '.join(only)} → {out} ({'fast' if args.fast else 'full'}; backend "
+    kind = "quick" if args.quick else "fast" if args.fast else "full"
+    _log(f"figures {', '.join(only)} → {out} ({kind}; backend "
          f"{backend}, {jax.device_count()} device(s))")
     t_all = time.perf_counter()
-    report = {"fast": args.fast, "backend": backend, "figures": {}}
+    report = {"fast": args.fast, "quick": args.quick, "backend": backend, "figures": {}}
     failed = False
 
     if "3B" in only:
         model = jaxspread.get_model("brownian")
         t_save = _save_times(t_brownian, spacing_b)
         params = jaxspread.Params(mu=model.viscosity, rho_l=jnp.asarray(cont))
-        traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("3B"), "3B")
+        traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("3B"), "3B", sizes)
         yd = young_dupre_areas(jaxspread.Params(), cont)
         plot_3b(out / "fig3b_brownian.png", t_save, traj, cont, yd)
         info["final_area_um2"] = np.round(_masked_area(traj, t_save)[:, -1], 2).tolist()
@@ -359,7 +371,7 @@ def main(argv=None):
         params = jaxspread.Params(mu=model.viscosity, s0=jnp.asarray(s0),
                                   sigma_prot_max=jnp.asarray(sigma))
         traj, info = run_members(model, params, ["s0", "sigma_prot_max"], t_save,
-                                 mode_for("5B"), label_5b)
+                                 mode_for("5B"), label_5b, sizes)
         area = _masked_area(traj, t_save)
         area_5b, t_5b = area[0], t_save
         if "5B" in only:
@@ -382,7 +394,7 @@ def main(argv=None):
         model = jaxspread.get_model("protrusive-adhesion")
         t_save = _save_times(t_other, spacing)
         params = jaxspread.Params(mu=model.viscosity, rho_l=jnp.asarray(cont))
-        traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("6A"), "6A")
+        traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("6A"), "6A", sizes)
         plot_6a(out / "fig6a_protrusive_adhesion.png", t_save, traj, cont, t_5b, area_5b)
         info["final_area_um2"] = np.round(_masked_area(traj, t_save)[:, -1], 2).tolist()
         info["densities_per_um2"] = list(cont)
@@ -397,7 +409,7 @@ def main(argv=None):
         params = jaxspread.Params(mu=model.viscosity, rho_l=jnp.asarray(rho),
                                   site_shift=jnp.asarray(shift))
         traj, info = run_members(model, params, ["rho_l", "site_shift"], t_save, mode_for("7B"),
-                                 "7B")
+                                 "7B", sizes)
         plot_7b(out / "fig7b_discrete.png", t_save, traj, disc, shifts)
         final = _masked_area(traj, t_save)[:, -1].reshape(len(disc), shifts)
         info["final_area_mean_um2"] = np.round(final.mean(axis=1), 2).tolist()
@@ -407,10 +419,10 @@ def main(argv=None):
 
     wall = time.perf_counter() - t_all
     report["wall_s"] = round(wall, 1)
-    if args.fast:
+    if args.fast and not args.quick:
         report["full_run_estimate_s"] = round(_estimate_full(report), 0)
     previous = out / "figures.json"
-    if previous.exists() and not args.fast:
+    if previous.exists() and not (args.fast or args.quick):
         # Keep the entries of figures not regenerated in this run (e.g. --only 3B).
         try:
             earlier = json.loads(previous.read_text())
@@ -424,7 +436,7 @@ def main(argv=None):
         size_kb = path.stat().st_size / 1024
         _log(f"  {path} ({size_kb:.0f} kB){'  OVER 300 kB' if size_kb > 300 else ''}")
     _log(f"all done in {wall:.0f} s ({wall / 60:.1f} min)")
-    if args.fast:
+    if "full_run_estimate_s" in report:
         est = report["full_run_estimate_s"]
         _log(f"estimated full run on this machine: {est / 60:.0f} min with the default --batch "
              f"auto (from this run's ms per member-step and the measured step counts)")

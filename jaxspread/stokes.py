@@ -258,6 +258,72 @@ def _split(v):
     return v[:n], v[n:]
 
 
+class MixedSystem(eqx.Module):
+    """The collocation system of a cell on the substrate at one shape (Eqs 2–4, 9), assembled once.
+
+    A y = B f/µ, with unknowns y = [free-surface nodal velocity (all points but the contact line,
+    radial components off the axis); disk traction × `scale`/µ] and f the free-surface nodal
+    traction [f_r; f_z]. `solve` returns the velocity for a traction, optionally linearized about
+    this shape (the semi-implicit step).
+    """
+
+    a: jax.Array  # (rows, unknowns)
+    b: jax.Array  # (rows, 2(n+1)): single layer of the free surface
+    double: jax.Array  # (rows, 2P): double layer, for a prescribed disk velocity
+    scale: jax.Array
+    boundary: SubstrateBoundary = eqx.field(static=True)
+
+    @property
+    def velocity_index(self):
+        """For each velocity unknown, its index in the free-surface vector [r_0…r_n; z_0…z_n]."""
+        n, P = self.boundary.segments[0].n, self.boundary.n_points
+        cols = self.boundary.point_cols(np.arange(n))
+        return np.where(cols < P, cols, cols - P + n + 1)
+
+    def solve(self, traction, mu, disk_velocity=None, jacobian=None, dt=0.0):
+        """Free-surface velocity and disk traction for a free-surface traction (see `solve_mixed`).
+
+        With `jacobian` J (∂f/∂u of the traction with respect to the velocity unknowns, shape
+        (2(n+1), len(velocity_index)): ∂f/∂x times the placement of the unknowns) the traction is
+        taken at the shape displaced by `dt`·u: it solves A y = B (f + dt·J u)/µ, the linearly
+        implicit Euler step whose velocity u damps the stiff capillary and adhesion modes.
+        """
+        boundary = self.boundary
+        n, P = boundary.segments[0].n, boundary.n_points
+        u_cols = boundary.point_cols(np.arange(n))
+        f_cols = boundary.seg_cols(1)
+        nu = len(u_cols)
+        a = self.a
+        if jacobian is not None:
+            a = a.at[:, :nu].add(-(dt / mu) * (self.b @ jacobian))
+        rhs = self.b @ _stack(*traction) / mu
+        if disk_velocity is not None:
+            disk_pts = boundary.node_points[1]
+            u_known = jnp.zeros(2 * P)
+            u_known = u_known.at[disk_pts].set(disk_velocity[0]).at[P + disk_pts].set(disk_velocity[1])
+            rhs = rhs - self.double @ u_known
+        x = jnp.linalg.solve(a, rhs)
+        u = jnp.zeros(2 * P).at[u_cols].set(x[:nu])
+        f = jnp.zeros(2 * (boundary.segments[1].n + 1)).at[f_cols].set(x[nu:] * mu / self.scale)
+        ur, uz = u[: n + 1], u[P : P + n + 1]
+        if disk_velocity is not None:
+            ur, uz = ur.at[n].set(disk_velocity[0][-1]), uz.at[n].set(disk_velocity[1][-1])
+        return (ur, uz), _split(f)
+
+
+def mixed_system(boundary: SubstrateBoundary, r, z) -> MixedSystem:
+    """Assemble the mixed system of a cell with free surface (r, z) (contact radius r[-1])."""
+    n = boundary.segments[0].n
+    rd, zd = boundary.disk_nodes(r[-1])
+    ops = operators(boundary, [(r, z), (rd, zd)])
+    scale = jnp.sqrt(jnp.sum(r * r) / r.shape[0])  # a length, for conditioning
+    rows = boundary.rows
+    u_cols = boundary.point_cols(np.arange(n))  # free points except the contact line
+    f_cols = boundary.seg_cols(1)
+    a = jnp.concatenate([ops.double[rows][:, u_cols], -ops.single[1][rows][:, f_cols] / scale], axis=1)
+    return MixedSystem(a, ops.single[0][rows], ops.double[rows], scale, boundary)
+
+
 def solve_mixed(boundary: SubstrateBoundary, r, z, traction, mu, disk_velocity=None):
     """Velocity of a cell on a no-slip substrate (Eqs 2–4, 9).
 
@@ -274,29 +340,7 @@ def solve_mixed(boundary: SubstrateBoundary, r, z, traction, mu, disk_velocity=N
     **Returns:** `(u, f_disk)`: free-surface nodal velocity (u_r, u_z) (zero at the contact
     line) and the traction (f_r, f_z) on the disk nodes (centre first).
     """
-    n = boundary.segments[0].n
-    P = boundary.n_points
-    rd, zd = boundary.disk_nodes(r[-1])
-    ops = operators(boundary, [(r, z), (rd, zd)])
-    scale = jnp.sqrt(jnp.sum(r * r) / r.shape[0])  # a length, for conditioning
-    rows = boundary.rows
-    u_cols = boundary.point_cols(np.arange(n))  # free points except the contact line
-    f_cols = boundary.seg_cols(1)
-    a = jnp.concatenate([ops.double[rows][:, u_cols], -ops.single[1][rows][:, f_cols] / scale], axis=1)
-    b = ops.single[0][rows] @ _stack(*traction) / mu
-    if disk_velocity is not None:
-        disk_pts = boundary.node_points[1]
-        u_known = jnp.zeros(2 * P)
-        u_known = u_known.at[disk_pts].set(disk_velocity[0]).at[P + disk_pts].set(disk_velocity[1])
-        b = b - ops.double[rows] @ u_known
-    x = jnp.linalg.solve(a, b)
-    nu = len(u_cols)
-    u = jnp.zeros(2 * P).at[u_cols].set(x[:nu])
-    f = jnp.zeros(2 * (boundary.segments[1].n + 1)).at[f_cols].set(x[nu:] * mu / scale)
-    ur, uz = u[: n + 1], u[P : P + n + 1]
-    if disk_velocity is not None:
-        ur, uz = ur.at[n].set(disk_velocity[0][-1]), uz.at[n].set(disk_velocity[1][-1])
-    return (ur, uz), _split(f)
+    return mixed_system(boundary, r, z).solve(traction, mu, disk_velocity)
 
 
 def _surface_weights(boundary: Boundary, r, z):

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
 
 NAMES = ("s0", "t0", "sigma_prot_max")
 
@@ -50,7 +50,7 @@ def main():
     args = ap.parse_args()
     args.n_free = args.n_free or (8 if args.quick else 12)
     args.t_end = args.t_end or (5.0 if args.quick else 200.0)
-    config = Config(n_free=args.n_free, n_disk=args.n_free // 2, courant=1e6, stability=1e6,
+    config = Config(n_free=args.n_free, n_disk=args.n_free // 2, step=SemiImplicit(courant=1e6),
                     dt_max=args.dt, max_steps=int(round(args.t_end / args.dt)) + 5)
     options = {} if args.bond_width is None else {"bond_width": args.bond_width}
     run = make_simulator(get_model(args.model, **options), config)

@@ -17,6 +17,8 @@ from .models import MODELS as MODELS  # noqa: E402
 from .models import get_model as get_model  # noqa: E402
 from .params import Params as Params  # noqa: E402
 from .params import validate as validate  # noqa: E402
+from .stepping import Explicit as Explicit  # noqa: E402
+from .stepping import SemiImplicit as SemiImplicit  # noqa: E402
 from .timeloop import Config as Config  # noqa: E402
 from .timeloop import Trajectory as Trajectory  # noqa: E402
 from .timeloop import make_simulator as make_simulator  # noqa: E402

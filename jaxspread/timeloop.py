@@ -4,25 +4,28 @@ One step (pure, fixed array shapes):
 1. geometry of the free surface (curvatures, normals, arc length, areas);
 2. laws: tension τ(A_cell) (Eq 1), protrusion strength (Eq 11, latched A_c,trans, Eq 13 decay);
 3. traction on the free surface: cortex (Eq 7) + protrusion (Eq 8) + adhesion (Eq 6) (Eq 4);
-4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity;
-5. forward Euler advection of the free-surface nodes (Eq 20);
+4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity, by the
+   `Config.step` strategy (`stepping`: linearly implicit by default, the traction linearized
+   about the current shape);
+5. advection of the free-surface nodes by that velocity (Eq 20);
 6. contact rule (continuum crossing or discrete bonds) → new contact line, re-anchoring and
    redistribution of the nodes along the advected curve;
 7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
 
-Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes
-Δt = min(C·h_i/|u_i·n_i| (Courant, C = 0.1 of the local node spacing h_i), S·µ h_min/τ (the
-explicit stability limit of the stiffest capillary mode on the finest spacing), Δt_max,
-t_end − t), computed from the state and excluded from differentiation (the time grid carries no
-gradient). The steps do not depend on the save times (only the last one lands on the final save
+Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes Δt = min(the step
+strategy's limit (a Courant number on the local node spacing; for `Explicit` also the capillary
+stability limit), Δt_max, t_end − t), computed from the state and excluded from differentiation
+(the time grid carries no gradient). The steps do not depend on the save times (only the last one lands on the final save
 time t_end): the trajectory is the same whatever times one asks for, and its value at a save
 time is the shape linearly interpolated between the two steps around it (first order, like the
-Euler step), and areas, volume and tension are those of that shape. Once t_end is reached (or a
-step fails) the remaining steps of the scan are no-ops (`lax.cond`). The scan length `max_steps`
+Euler step), and areas, volume and tension are those of that shape. A step that fails (non-finite values, an
+invalid contour) is rejected and retried at a quarter of its size, up to four times in a row; once
+t_end is reached (or a step fails for good) the remaining steps of the scan are no-ops (`lax.cond`). The scan length `max_steps`
 is a budget: if it runs out before the end, the trajectory says so in its status. The step is
 wrapped in `jax.checkpoint`, so reverse mode stores only the small state per step.
 """
 
+import dataclasses
 import functools
 
 import equinox as eqx
@@ -35,7 +38,8 @@ from . import laws
 from . import stresses
 from .adhesion import adhesion_stress
 from .params import Params, validate
-from .stokes import SubstrateBoundary, solve_mixed
+from .stepping import Explicit, SemiImplicit
+from .stokes import SubstrateBoundary
 
 STATUS_MESSAGES = {
     0: "ok",
@@ -51,23 +55,50 @@ class Config(eqx.Module):
 
     - `n_free`, `n_disk`: elements on the free surface and on the contact disk.
     - `stretch`: node grading toward the contact line (`spectral.AxisBasis`; 0: Chebyshev).
-    - `courant`: largest node displacement per step as a fraction of the local spacing.
-    - `stability`: multiplier of µ·h_min/τ for the explicit capillary stability limit.
-    - `dt_max`: largest step (s). `max_steps`: length of the scan (step budget).
+    - `step`: the time-step strategy (`stepping.SemiImplicit()`, or `stepping.Explicit()` for
+      comparison); it owns its Courant number.
+    - `dt_max`: largest step (s).
+    - `max_steps`: length of the scan (step budget); None sizes it from the last save time
+      (`step_budget`), and `simulate` retries once with twice the budget if it runs out.
     - `progress`: print the simulated time every `progress` steps (0: silent).
     - `checkpoint`: rematerialize each step in reverse mode (`jax.checkpoint`): reverse-mode
       memory then holds one small state per step instead of every intermediate of every step.
+
+    The defaults are chosen by `benchmarks/trajectory_convergence.py` (README, "Convergence").
     """
 
-    n_free: int = eqx.field(static=True, default=48)
-    n_disk: int = eqx.field(static=True, default=24)
-    stretch: float = eqx.field(static=True, default=1.2)
-    courant: float = eqx.field(static=True, default=0.1)
-    stability: float = eqx.field(static=True, default=1.5)
+    n_free: int = eqx.field(static=True, default=24)
+    n_disk: int = eqx.field(static=True, default=12)
+    stretch: float = eqx.field(static=True, default=0.0)
+    step: eqx.Module = eqx.field(static=True, default=SemiImplicit())
     dt_max: float = eqx.field(static=True, default=1.0)
-    max_steps: int = eqx.field(static=True, default=4000)
+    max_steps: int | None = eqx.field(static=True, default=None)
     progress: int = eqx.field(static=True, default=0)
     checkpoint: bool = eqx.field(static=True, default=True)
+
+    def budget(self, t_end):
+        """The scan length for a run to `t_end` (s): `max_steps`, or `step_budget` if None."""
+        if self.max_steps is not None:
+            return int(self.max_steps)
+        return step_budget(self, t_end)
+
+
+# Steps a run needs beyond t_end/Δt_max, per unit of 1/Courant (fast early spreading), with margin.
+_COURANT_STEPS = 60.0
+_DEFAULT_T_END = 600.0  # budget of a simulator built without a known end time
+
+
+def step_budget(config, t_end):
+    """Scan length for a run to `t_end` (s): t_end/Δt_max plus the Courant-limited steps, × 1.25.
+
+    Under `vmap` and in reverse mode every step of the scan is paid for, so the budget is sized
+    to need rather than generously; `simulate` and `simulate_batch` retry once with twice it.
+    """
+    courant = getattr(config.step, "courant", 0.1)
+    need = float(t_end) / config.dt_max + _COURANT_STEPS / courant
+    if isinstance(config.step, Explicit):
+        need *= 3.0  # the capillary limit, not accuracy, sets the explicit step
+    return int(np.ceil(1.25 * need)) + 8
 
 
 class State(eqx.Module):
@@ -82,6 +113,12 @@ class State(eqx.Module):
     status: jax.Array
     fail_time: jax.Array
     steps: jax.Array
+    fraction: jax.Array  # of the strategy's step size: < 1 after a rejected step
+
+
+# A step that fails (non-finite values or an invalid contour) is retried with a quarter of its
+# size, and the fraction grows back by 2× per accepted step; the run fails below this fraction.
+_MIN_FRACTION = 4.0**-4
 
 
 class Trajectory(eqx.Module):
@@ -91,7 +128,8 @@ class Trajectory(eqx.Module):
     `bound_sites` the (soft) number of bound rings (discrete model; 0 otherwise);
     `r`, `z` the free-surface shapes (pole first); `status` 0 if the run reached every save
     time (see `message`), with `fail_time` the time it stopped otherwise; `steps` the number of
-    time steps taken; `volume_correction` the largest relative volume correction in one step.
+    time steps taken (rejected and retried ones included); `volume_correction` the largest
+    relative volume correction in one step.
     """
 
     t: jax.Array
@@ -155,19 +193,28 @@ def _diagnostics(seg, r, z, params):
     }
 
 
-def _traction(model, seg, r, z, params, diag, amplitude):
-    """Free-surface traction (Pa): cortex + protrusion + adhesion (Eq 4)."""
-    km, ka = geo.curvatures(seg, r, z)
-    nr, nz = geo.node_normals(seg, r, z)
-    fr, fz = stresses.cortex_stress(diag["tension"], km, ka, nr, nz)
-    if model.protrusion:
-        s = geo.arc_length(seg, r, z)
-        pr, pz = stresses.protrusion_stress(amplitude, s, s[-1], params.s0, nr, nz)
-        fr, fz = fr + pr, fz + pz
-    if model.adhesion:
-        ar, az = adhesion_stress(r, z, r[-1], params.rho_l, params.sigma_o, params.D0)
-        fr, fz = fr + ar, fz + az
-    return fr, fz
+def _tractions(model, seg, params, tension, amplitude, contact_radius):
+    """The free-surface traction of Eq 4 as (spectral, local) functions of the nodes (Pa).
+
+    `spectral`: cortex (Eq 7) + protrusion (Eq 8), which depend on the whole curve; `local`:
+    continuum adhesion (Eq 6) at each node, or None. τ, the protrusion amplitude and the contact
+    radius are held fixed (their values at the start of the step).
+    """
+
+    def spectral(r, z):
+        km, ka = geo.curvatures(seg, r, z)
+        nr, nz = geo.node_normals(seg, r, z)
+        fr, fz = stresses.cortex_stress(tension, km, ka, nr, nz)
+        if model.protrusion:
+            s = geo.arc_length(seg, r, z)
+            pr, pz = stresses.protrusion_stress(amplitude, s, s[-1], params.s0, nr, nz)
+            fr, fz = fr + pr, fz + pz
+        return fr, fz
+
+    def local(r, z):
+        return adhesion_stress(r, z, contact_radius, params.rho_l, params.sigma_o, params.D0)
+
+    return spectral, (local if model.adhesion else None)
 
 
 def _amplitude(model, params, diag, area_trans, activity):
@@ -182,11 +229,14 @@ def _amplitude(model, params, diag, area_trans, activity):
     return amp * jnp.max(activity) if model.transient else amp
 
 
-def make_simulator(model, config=Config()):
+def make_simulator(model, config=Config(), t_end=None):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
-    `t_save` must be sorted, with t_save[0] ≥ 0; shapes are saved at each of them.
+    `t_save` must be sorted, with t_save[0] ≥ 0; shapes are saved at each of them. `t_end` (s),
+    the last save time the simulator will be asked for, sizes the step budget when
+    `config.max_steps` is None (default: a budget for 600 s).
     """
+    max_steps = config.budget(_DEFAULT_T_END if t_end is None else t_end)
     boundary = _boundary(config.n_free, config.n_disk, config.stretch)
     seg = boundary.segments[0]
 
@@ -197,27 +247,16 @@ def make_simulator(model, config=Config()):
         # Protrusion clocks (Eq 13): one per bond site, the initially bound ones just reset.
         activity = jnp.asarray(memory, float) if model.transient else jnp.ones(())
         return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int), zero,
-                     jnp.zeros((), int))
+                     jnp.zeros((), int), jnp.ones(()))
 
     def advance(state, params, t_end):
         r, z = state.r, state.z
         diag = _diagnostics(seg, r, z, params)
         amplitude = _amplitude(model, params, diag, state.area_trans, state.activity)
-        traction = _traction(model, seg, r, z, params, diag, amplitude)
-        (ur, uz), _ = solve_mixed(boundary, r, z, traction, params.mu)
-
-        # Adaptive step (no gradient through the time grid).
-        s = geo.arc_length(seg, r, z)
-        h = jnp.diff(s)
-        spacing = jnp.minimum(jnp.concatenate([h[:1], h]), jnp.concatenate([h, h[-1:]]))
-        # Only the normal velocity changes the shape: tangential motion is undone by the
-        # redistribution of the nodes along the curve.
-        nr, nz = geo.node_normals(seg, r, z)
-        speed = jnp.abs(ur * nr + uz * nz)
-        dt_courant = config.courant * jnp.min(spacing / jnp.maximum(speed, 1e-300))
+        spectral, local = _tractions(model, seg, params, diag["tension"], amplitude, r[-1])
         tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
-        dt_stable = config.stability * params.mu * jnp.min(h) / tau
-        dt = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(dt_courant, dt_stable), jnp.minimum(config.dt_max, t_end - state.t)))
+        dt, (ur, uz) = config.step.velocity(boundary, r, z, spectral, local, params.mu, tau,
+                                            jnp.minimum(config.dt_max, t_end - state.t), state.fraction)
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
@@ -246,8 +285,11 @@ def make_simulator(model, config=Config()):
         valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
         status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, 0, 4), 2), 1)
         ok = status == 0
-        new_state = State(t, r3, z3, memory, area_trans, activity, jnp.zeros((), int), t, state.steps + 1)
-        failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time), state, (status, state.t))
+        retry = ((status == 1) | (status == 2)) & (state.fraction > _MIN_FRACTION)
+        new_state = State(t, r3, z3, memory, area_trans, activity, jnp.zeros((), int), t, state.steps + 1,
+                          jnp.minimum(2.0 * state.fraction, 1.0))
+        failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time, s_.steps, s_.fraction), state,
+                             (jnp.where(retry, 0, status), state.t, state.steps + 1, 0.25 * state.fraction))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)
         return out, {"amplitude": amplitude, "correction": jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)}
 
@@ -282,7 +324,7 @@ def make_simulator(model, config=Config()):
             return state, record(state, params, extra)
 
         step = jax.checkpoint(body) if config.checkpoint else body
-        final, ys = jax.lax.scan(step, state, None, length=config.max_steps)
+        final, ys = jax.lax.scan(step, state, None, length=max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         pick, reached = _interpolate(ys, t_save)
         status = jnp.where((final.status == 0) & ~reached[-1], 3, final.status)
@@ -331,19 +373,31 @@ def _print_progress(every, t, area, steps, active):
 
 
 @eqx.filter_jit
-def _run(params, model, t_save, config):
-    return make_simulator(model, config)(params, t_save)
+def _run(params, model, t_save, config, t_end):
+    return make_simulator(model, config, t_end)(params, t_save)
 
 
 def simulate(params: Params, model, t_save, config: Config = Config()):
     """Simulate one spreading trajectory and return it at the times `t_save` (s).
 
+    **Arguments:** `params` (`Params`, interface units µm, s, Pa, mN/m); `model` (`models.Model`);
+    `t_save`: strictly increasing save times ≥ 0 (s); `config`: numerical settings (`Config`).
+
     Validates the parameters and save times first (clear errors before compiling), then runs
-    the jit-compiled `lax.scan` (compiled once per model and configuration). For batches, use
-    `make_simulator` with `jax.vmap`.
+    the jit-compiled `lax.scan` (compiled once per model, configuration and step budget). With
+    `config.max_steps` None the budget is sized from the last save time, and a run that exhausts
+    it is repeated once with twice the budget. For batches, see `simulate_batch`.
+
+    **Returns:** a `Trajectory` (see its docstring for every field and unit).
     """
     validate(params)
-    return _run(params, model, jnp.asarray(check_save_times(t_save)), config)
+    t_save = jnp.asarray(check_save_times(t_save))
+    t_end = float(t_save[-1])
+    traj = _run(params, model, t_save, config, t_end)
+    if config.max_steps is None and int(traj.status) == 3:
+        retry = dataclasses.replace(config, max_steps=2 * config.budget(t_end))
+        traj = _run(params, model, t_save, retry, t_end)
+    return traj
 
 
 def check_save_times(t_save):

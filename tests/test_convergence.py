@@ -5,9 +5,11 @@
   (0.2 nm) is within 1 % of that limit in contact area. The continuum contact rule has no width
   to shrink: it advances the contact line to the exact first crossing of the advected spectral
   curve with z = 0 (see `jaxspread.contact`), so the continuum models already run the sharp rule.
-- The protrusive zipper's contact area changes by < 1 % when the node count is doubled and every
-  time-step limit (Courant, capillary stability, Δt_max) is halved.
+- The protrusive zipper's contact area at the default `Config` is within 1 % of a run with twice
+  the elements and a quarter of the Courant number and of Δt_max.
 """
+
+import dataclasses
 
 import equinox as eqx
 import jax
@@ -15,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
 from jaxspread.models import discrete
 
 pytestmark = pytest.mark.slow
@@ -59,20 +61,19 @@ def test_discrete_bond_rule_converges_to_sharp_rule():
     assert errors[1] < 1e-2, errors  # the default is within 1 % of the sharp rule
 
 
-def test_contact_area_converges_with_doubled_nodes_and_halved_steps():
-    # DESIGN.md §4.6 (Fig 5B's trajectory): 32 → 64 free-surface elements with the Courant and
-    # stability multipliers and Δt_max halved, protrusive zipper over 0–120 s (the sigmoid's steep
-    # part, where the two resolutions differ most, and the slowdown). Measured: 0.73 % (largest at
-    # mid-spreading); 24 → 48 elements give 1.3 % and 28 → 56 give 1.1 %
-    # (`benchmarks/trajectory_convergence.py --n 24`).
+def test_default_config_is_within_1_percent_of_refined_run():
+    # DESIGN.md §4.6 (Fig 5B's trajectory): the default Config against 2× the elements with ¼ of
+    # the Courant number and of Δt_max, protrusive zipper over 0–200 s, from 10 s on
+    # (`benchmarks/trajectory_convergence.py` measures every model).
     model = get_model("protrusive")
-    t_save = jnp.arange(0.0, 121.0, 10.0)
+    t_save = jnp.arange(0.0, 201.0, 10.0)
+    default = Config()
+    fine = dataclasses.replace(default, n_free=2 * default.n_free, n_disk=2 * default.n_disk,
+                               step=SemiImplicit(courant=default.step.courant / 4), dt_max=default.dt_max / 4)
     areas = []
-    for n, factor in ((32, 1.0), (64, 0.5)):
-        config = Config(n_free=n, n_disk=n // 2, courant=0.1 * factor, stability=1.5 * factor,
-                        dt_max=factor, max_steps=6000)
-        traj = jax.jit(make_simulator(model, config))(Params(mu=model.viscosity), t_save)
+    for config in (default, fine):
+        traj = jax.jit(make_simulator(model, config, 200.0))(Params(mu=model.viscosity), t_save)
         assert int(traj.status) == 0, traj.message()
         areas.append(np.asarray(traj.contact_area))
-    change = np.abs(areas[1][1:] / areas[0][1:] - 1)
+    change = np.abs(areas[0][1:] / areas[1][1:] - 1)
     assert np.max(change) < 1e-2, change

@@ -1,6 +1,6 @@
 """Gradients of a trajectory loss against central finite differences (float64, DESIGN.md §4.8).
 
-A fixed time step (Courant and stability limits far above it) keeps the time grid identical
+A fixed time step (Courant limit far above it) keeps the time grid identical
 between the perturbed runs, so finite differences see only the parameters' effect.
 """
 
@@ -9,11 +9,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
 
 def make_loss(model_name, names, base, dt, t_end):
     # Steps well inside the Courant limit of each model, but set by `dt` alone.
-    config = Config(n_free=24, n_disk=12, courant=1e6, stability=1e6, dt_max=dt, max_steps=int(round(t_end / dt)) + 5)
+    config = Config(n_free=24, n_disk=12, step=SemiImplicit(courant=1e6), dt_max=dt,
+                    max_steps=int(round(t_end / dt)) + 5)
     run = make_simulator(get_model(model_name), config)
     t_save = jnp.linspace(0.0, t_end, 4)
 

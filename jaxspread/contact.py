@@ -11,8 +11,9 @@ node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decre
   to z ≤ 0 joins the contact region (paper, Methods). The new contact line is the first
   crossing of the curve with z = 0 outward from the old one, found on the spectral curve
   (grid bracket, then Newton; the final Newton step carries the derivative by the implicit
-  function rule). This is already continuous in the shape (no jumps, no node quantization),
-  so it needs no sigmoid; its only non-smoothness is the onset max(0, ·) of the advance.
+  function rule). This is continuous in the shape (no node quantization), so it needs no sigmoid; its
+  non-smoothness is the onset max(0, ·) of the advance and the jump of the contact line when a
+  detached dip first touches z = 0.
 - `DiscreteContact` (discrete adhesion sites, Eq 12): rings of ligand at radii
   r_k = (k + shift)·ρ^(−1/2). A site bonds when the free membrane passing over it is within
   d_thresh (Eq 12) of it; bonds are soft, b_k = S((d_thresh − h_k)/w + ½) with S a C¹ cubic
@@ -143,10 +144,14 @@ class ContinuumContact(eqx.Module):
         theta = jnp.asarray(_near_contact_grid(seg))
         length = geo.arc_length(seg, r, z)[-1]
         g = jax.lax.stop_gradient(_deflated_height(seg, coeffs, theta, length))
-        dipped = g[0] < 0.0
-        first = jnp.argmax(g >= 0.0)  # first grid point back above the substrate
-        lo = theta[jnp.maximum(first - 1, 0)]
-        hi = jnp.where(first > 0, theta[first], theta[-1])
+        below = g < 0.0
+        dipped = jnp.any(below)
+        # The outermost dip: membrane that dipped below the substrate ahead of a part still above
+        # it zips down with everything in between (the reference rule; a trapped bubble would
+        # otherwise sink on through the ligand plane).
+        last = jnp.max(jnp.where(below, jnp.arange(theta.shape[0]), 0))
+        lo = theta[last]
+        hi = theta[jnp.minimum(last + 1, theta.shape[0] - 1)]
 
         def height(t):
             return _deflated_height(seg, coeffs, jnp.reshape(t, (1,)), length)[0]

@@ -263,9 +263,9 @@ def _start(problem: FitProblem):
     """
     from jaxspread import make_simulator
 
-    config = dataclasses.replace(problem.config, max_steps=max(problem.config.max_steps, 6000))
-    run = jax.jit(make_simulator(problem.model, config))
     t_end = problem.t_end or max(float(c.t[-1] - c.t[0]) for c in problem.curves) + 60.0
+    config = dataclasses.replace(problem.config, max_steps=max(problem.config.budget(t_end), 6000))
+    run = jax.jit(make_simulator(problem.model, config))
     t_grid = jnp.arange(0.0, t_end + problem.dt, problem.dt)
     t_half, steps = [], 0
     for rho in problem.densities:

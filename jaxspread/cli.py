@@ -26,6 +26,7 @@ It prints a table, and writes `relaxation.png`, `velocity_field.png` and `summar
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import pathlib
@@ -494,17 +495,6 @@ def _add_solver_demo(subparsers):
 SIM_MODELS = ("brownian", "protrusive", "protrusive-adhesion", "discrete", "discrete-receptor")
 SIM_GIF_FRAMES = 80  # at most this many frames in spreading.gif
 SIM_PROGRESS_LINES = 10  # about this many progress lines per run
-# Time steps per simulated second seen at the default Config, used only to space the progress
-# lines and to size the default step budget: about 2500 steps for 200 s for the protrusive and
-# discrete models, up to 5000 with strong continuum adhesion, and up to ~80/s for the Brownian
-# zipper near equilibrium at high ligand density (the capillary stability limit µ·h_min/τ with the
-# low µ = 200 Pa·s). Every save time is also a step boundary, hence the + n_save.
-SIM_STEPS_PER_SECOND = {"brownian": 40.0, "protrusive-adhesion": 18.0}
-SIM_DEFAULT_STEPS_PER_SECOND = 13.0
-SIM_BUDGET_PER_SECOND = {"brownian": 100.0}
-SIM_DEFAULT_BUDGET_PER_SECOND = 30.0
-
-
 class SimulateError(ValueError):
     """A bad combination of `simulate` options (reported as one line, exit status 2)."""
 
@@ -554,37 +544,15 @@ def default_n_save(t_end):
     return int(min(201, max(21, round(t_end) + 1)))
 
 
-def default_max_steps(model_name, t_end, n_save):
-    """A generous step budget for `t_end` seconds at the default Config (at least 4000)."""
-    rate = SIM_BUDGET_PER_SECOND.get(model_name, SIM_DEFAULT_BUDGET_PER_SECOND)
-    return max(4000, int(math.ceil(rate * t_end)) + 2 * n_save)
-
-
-def progress_interval(model_name, t_end, n_save, max_steps):
-    """Steps between progress lines, for about SIM_PROGRESS_LINES lines per run."""
-    expected = min(max_steps, expected_steps(model_name, t_end, n_save))
-    return max(1, int(round(expected / SIM_PROGRESS_LINES)))
-
-
-def expected_steps(model_name, t_end, n_save):
-    """Rough number of steps a run takes at the default Config (progress spacing, vmap budgets)."""
-    rate = SIM_STEPS_PER_SECOND.get(model_name, SIM_DEFAULT_STEPS_PER_SECOND)
-    return rate * t_end + n_save
-
-
-def batched_max_steps(model_name, t_end, n_save):
-    """A tight step budget for vmapped runs: they pay for every step of the scan (run_batch)."""
-    return int(math.ceil(1.15 * expected_steps(model_name, t_end, n_save))) + 20
-
-
 def run_batch(params, model, t_save, config, batch_fields=(), retries=0, log=print):
     """Run `make_simulator(model, config)` on `params`, vmapped over `batch_fields` (axis 0).
 
     The fields named in `batch_fields` must hold 1-D arrays of one common length; the other
     fields are shared (in_axes None), so the whole batch is one compile. A vmapped run pays for
     every step of the scan (the no-op `lax.cond` of finished members becomes a select), so give
-    it a tight `config.max_steps`; with `retries` > 0 a run that exhausts its step budget is
-    rerun with twice the budget (a new compile each time).
+    it a tight budget (`config.max_steps`, or None: sized from the last save time by
+    `Config.budget`); with `retries` > 0 a run that exhausts its step budget is rerun with twice
+    the budget (a new compile each time).
 
     **Returns:** (trajectory as a pytree of numpy arrays, compile seconds, run seconds, config).
     """
@@ -593,9 +561,10 @@ def run_batch(params, model, t_save, config, batch_fields=(), retries=0, log=pri
     from .timeloop import make_simulator
 
     t_save = jnp.asarray(t_save, dtype=float)
+    t_end = float(t_save[-1])
     compile_s = run_s = 0.0
     while True:
-        run = make_simulator(model, config)
+        run = make_simulator(model, config, t_end)
         if batch_fields:
             axes = jax.tree_util.tree_map(lambda _: None, params)
             axes = eqx.tree_at(
@@ -617,7 +586,7 @@ def run_batch(params, model, t_save, config, batch_fields=(), retries=0, log=pri
         if retries <= 0 or int(np.max(traj.status)) != 3:
             return traj, compile_s, run_s, config
         retries -= 1
-        config = eqx.tree_at(lambda c: c.max_steps, config, 2 * config.max_steps)
+        config = dataclasses.replace(config, max_steps=2 * config.budget(t_end))
         log(f"  step budget exhausted; rerunning with max_steps = {config.max_steps}")
 
 
@@ -831,14 +800,10 @@ def _cmd_simulate(args, parser):
 
     n_save = args.n_save if args.n_save is not None else default_n_save(args.t_end)
     batched = shifts is not None and len(shifts) > 1
-    max_steps = args.max_steps
-    if max_steps is None:
-        budget = batched_max_steps if batched else default_max_steps
-        max_steps = budget(model.name, args.t_end, n_save)
-    progress = progress_interval(model.name, args.t_end, n_save, max_steps)
-    defaults = Config()
-    config = Config(n_free=args.n_free if args.n_free is not None else defaults.n_free,
-                    max_steps=max_steps, progress=progress)
+    n_free = args.n_free if args.n_free is not None else Config().n_free
+    config = Config(n_free=n_free, n_disk=max(n_free // 2, 4), max_steps=args.max_steps)
+    max_steps = config.budget(args.t_end)
+    config = dataclasses.replace(config, progress=max(1, round(max_steps / SIM_PROGRESS_LINES)))
     t_save = np.linspace(0.0, args.t_end, n_save)
     what = f"{len(shifts)} site shifts in one vmap" if batched else "one run"
     print(
@@ -850,9 +815,9 @@ def _cmd_simulate(args, parser):
     # A vmapped run pays for its whole (tight, default) step budget: retry once if it runs out.
     traj, compile_s, run_s, config = run_batch(
         params, model, t_save, config, batch_fields=("site_shift",) if batched else (),
-        retries=1 if batched and args.max_steps is None else 0,
+        retries=1 if args.max_steps is None else 0,
     )
-    max_steps = config.max_steps
+    max_steps = config.budget(args.t_end)
     code = int(np.max(traj.status))
     text = STATUS_MESSAGES.get(code, f"status {code}")
     if code:

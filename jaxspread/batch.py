@@ -9,13 +9,17 @@ independent). The batch is padded to a multiple of the device count by repeating
 member, and the padding is stripped from the result.
 
 Under `vmap` the step's `lax.cond` (skip the step once the last save time is reached) becomes
-a select: every member pays for all `Config.max_steps` steps, so set `max_steps` close to what
-the slowest member needs (a member that runs out reports status 3).
+a select: every member pays for every step of the scan. With `Config.max_steps` None (the
+default) the budget is sized from the last save time (`Config.budget`) and the batch is rerun
+once with twice the budget if a member runs out; an explicit `max_steps` is used as it is (a
+member that runs out reports status 3).
 
 Multi-host: call `jax.distributed.initialize()` first in every process, then pass
 `devices=jax.devices()` (all devices of all hosts, the default); every process must call
 `simulate_batch` with the same batch (see README, "Multi-device and multi-host batches").
 """
+
+import dataclasses
 
 import equinox as eqx
 import jax
@@ -110,8 +114,8 @@ def batch_mesh(devices=None):
 
 
 @eqx.filter_jit
-def _run_batch(params, model, t_save, config, sharding):
-    out = jax.vmap(make_simulator(model, config), in_axes=(0, None))(params, t_save)
+def _run_batch(params, model, t_save, config, sharding, t_end):
+    out = jax.vmap(make_simulator(model, config, t_end), in_axes=(0, None))(params, t_save)
     return jax.lax.with_sharding_constraint(out, sharding)
 
 
@@ -127,7 +131,7 @@ def simulate_batch(params_batch, model, t_save, config: Config = Config(), devic
     - `params_batch`: a `Params` whose leaves have shape (n,) (`stack_params`,
       `broadcast_params`); validated element by element.
     - `model`: a `models.Model`; `t_save`: sorted save times (s), as for `simulate`.
-    - `config`: numerical settings; under `vmap` every member runs all `max_steps` steps.
+    - `config`: numerical settings; under `vmap` every member runs every step of the budget.
     - `devices`: None (all of `jax.devices()`), an int (the first that many) or a sequence
       of devices.
 
@@ -150,7 +154,11 @@ def simulate_batch(params_batch, model, t_save, config: Config = Config(), devic
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
     params = Params(**{k: _global_array(v, sharding) for k, v in leaves.items()})
     t_dev = _global_array(t_save, NamedSharding(mesh, PartitionSpec()))
-    out = _run_batch(params, model, t_dev, config, sharding)
+    t_end = float(t_save[-1])
+    out = _run_batch(params, model, t_dev, config, sharding, t_end)
+    if config.max_steps is None and np.any(np.asarray(out.status) == 3):
+        retry = dataclasses.replace(config, max_steps=2 * config.budget(t_end))
+        out = _run_batch(params, model, t_dev, retry, sharding, t_end)
     if padded != n:
         out = jax.tree_util.tree_map(lambda a: a[:n], out)
     return out

@@ -57,11 +57,11 @@ def build_problem(args, curves):
         model = get_model(args.model, **options)
         free = tuple(n.strip() for n in args.free.split(",") if n.strip())
         start = params_from_strings(Params(mu=model.viscosity), args.set or ())
-        if args.n_free < 8:
+        if args.n_free is not None and args.n_free < 8:
             raise FitError(f"--n-free must be at least 8 elements, got {args.n_free}")
         if args.max_iter < 1 or args.shifts < 1:
             raise FitError("--max-iter and --shifts must be at least 1")
-        config = Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4))
+        config = Config() if args.n_free is None else Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4))
         return FitProblem(curves, model, free, start=start, config=config,
                           bounds=_split_pairs(args.bounds, "bounds"), priors=_split_pairs(args.prior, "prior"),
                           shifts=args.shifts)
@@ -178,9 +178,9 @@ def _add_common(p):
     p.add_argument("--prior", action="append", metavar="NAME=VALUE:SDLOG",
                    help="log-normal prior on a free parameter (sd of the natural log)")
     p.add_argument("--shifts", type=int, default=1, metavar="K", help="site shifts averaged (discrete models)")
-    p.add_argument("--n-free", type=int, default=16, metavar="N",
-                   help="free-surface elements of the simulations (default: 16 for fit, 12 for demo — "
-                   "fast settings; the simulator's default is 48)")
+    p.add_argument("--n-free", type=int, default=None, metavar="N",
+                   help="free-surface elements of the simulations (default: the simulator's converged "
+                   "default, jaxspread.Config().n_free)")
     p.add_argument("--bond-width", type=float, default=None, metavar="W",
                    help="width of the soft bond rule of the discrete models (µm; default: the model's)")
     p.add_argument("--solver", choices=("lm", "optax"), default="lm",
@@ -240,5 +240,4 @@ def add_demo(subparsers):
     p.add_argument("--model", default="discrete", help=argparse.SUPPRESS)
     p.add_argument("--resume", action="store_true", help=f"continue from DIR/{STATE_FILE}")
     _add_common(p)
-    # 12 + 6 elements keep the demo within a few minutes on a 2-core CPU.
-    p.set_defaults(handler=_cmd_demo, n_free=12)
+    p.set_defaults(handler=_cmd_demo)

@@ -125,8 +125,8 @@ class FitProblem:
     - `free`: names of the fitted `Params` fields (any field except `rho_l` and `site_shift`).
     - `start`: starting values of the free parameters and values of the fixed ones
       (default `Params()` with the model's viscosity).
-    - `config`: numerical settings of the simulations (default 16 + 8 elements: the fast
-      setting; the trajectories differ from the 48-element default by a few %, see README).
+    - `config`: numerical settings of the simulations (default: the simulator's converged
+      `Config()`; coarser settings are several % off, README "Convergence").
     - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
     - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
     - `errors`: the measurement `ErrorModel`.
@@ -142,7 +142,7 @@ class FitProblem:
     model: Model | str
     free: tuple[str, ...]
     start: Params | None = None
-    config: Config = Config(n_free=16, n_disk=8)
+    config: Config = Config()
     bounds: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     priors: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     errors: ErrorModel = ErrorModel()

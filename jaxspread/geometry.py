@@ -166,7 +166,58 @@ def evaluate(seg: Segment, coeffs, theta, deriv=0):
     return b.modes(theta, "odd", deriv, xp=jnp) @ c_r, b.modes(theta, "even", deriv, xp=jnp) @ c_z
 
 
-def redistribute(seg: Segment, r, z, end_theta=None, newton_steps=8):
+def _clenshaw(coeffs, phi0, phi1, alpha):
+    """Σ_j coeffs[j] φ_j for any sequence with φ_{j+1} = α φ_j − φ_{j−1}, by Clenshaw's
+    recurrence (b_j = c_j + α b_{j+1} − b_{j+2}, sum = φ_0 (c_0 − b_2) + φ_1 b_1).
+
+    cos and sin of an arithmetic progression of angles jh·θ + β satisfy it with α = 2 cos hθ,
+    so a trigonometric sum costs two multiply-adds per term and no table of cosines.
+    """
+    b1 = jnp.zeros_like(alpha)
+    b2 = jnp.zeros_like(alpha)
+    for j in range(coeffs.shape[0] - 1, 0, -1):
+        b1, b2 = coeffs[j] + alpha * b1 - b2, b1
+    return phi0 * (coeffs[0] - b2) + phi1 * b1
+
+
+def _arc_series(basis: TrigBasis, c_speed):
+    """Coefficients of the arc-length function s(θ) for `_arc_length_and_speed`.
+
+    s(θ) = direction · weighted_antiderivative_from_axis(θ) @ c_speed, rewritten on the
+    sequence that `_arc_length_and_speed` sums: cos((2j + 1)θ) for an `AxisBasis`
+    (∫ cos 2jθ sin θ = −½[cos(2j+1)θ/(2j+1) − cos(2j−1)θ/(2j−1)], telescoped; it vanishes on
+    the axis θ = π/2), sin jθ plus c_0 θ for a `PolesBasis` (θ_axis = 0).
+    """
+    j = np.arange(c_speed.shape[0])
+    if isinstance(basis, AxisBasis):
+        nxt = jnp.concatenate([c_speed[1:], jnp.zeros(1)])
+        return ((nxt - c_speed) / (2.0 * (2 * j + 1))).at[0].add(-0.5 * c_speed[0])
+    if isinstance(basis, PolesBasis):
+        return c_speed * np.where(j == 0, 0.0, 1.0 / np.maximum(j, 1))
+    raise TypeError(f"no arc-length series for {type(basis).__name__}")
+
+
+def _arc_length_and_speed(basis: TrigBasis, c_speed, c_arc, th):
+    """(s(θ), ds/dθ) from the speed coefficients and `_arc_series`, without trig tables.
+
+    Equal (to rounding) to direction · (weighted_antiderivative_from_axis(θ) @ c_speed) and
+    direction · speed_weight(θ) · (modes(θ, "even") @ c_speed); one cos/sin per point.
+    """
+    d = basis.direction
+    if isinstance(basis, AxisBasis):
+        cos1, sin1, cos2 = jnp.cos(th), jnp.sin(th), jnp.cos(2.0 * th)
+        alpha = 2.0 * cos2
+        s = _clenshaw(c_arc, cos1, cos1 * (alpha - 1.0), alpha)  # cos 3θ = cos θ (2 cos 2θ − 1)
+        speed = _clenshaw(c_speed, jnp.ones_like(th), cos2, alpha)
+        return d * s, d * sin1 * speed
+    cos1, sin1 = jnp.cos(th), jnp.sin(th)
+    alpha = 2.0 * cos1
+    s = c_speed[0] * (th - basis.theta_axis) + _clenshaw(c_arc, jnp.zeros_like(th), sin1, alpha)
+    speed = _clenshaw(c_speed, jnp.ones_like(th), cos1, alpha)
+    return d * s, d * speed
+
+
+def redistribute(seg: Segment, r, z, end_theta=None, newton_steps=6):
     """Move the nodes along the current curve to the basis's fixed arc-length grading.
 
     Node j goes to arc length L·G(θ_j) (G = cos θ for `AxisBasis`: Chebyshev clustering at
@@ -174,27 +225,35 @@ def redistribute(seg: Segment, r, z, end_theta=None, newton_steps=8):
     axis node to the parameter `end_theta` (default: the last node, so the curve keeps its
     ends). A smaller segment [axis, end_theta] of the current curve is how a contact line
     that advanced along the curve is re-anchored. The parameter of each target arc length is
-    found by a fixed number of Newton steps on the spectral arc-length function and the curve's
-    own series is evaluated there: the shape is unchanged to spectral accuracy and the map is
-    smooth (differentiable) in r, z and `end_theta`.
+    found by a fixed number of Newton steps on the spectral arc-length function (summed by
+    Clenshaw's recurrence: no trig tables per step) and the curve's own series is evaluated
+    there: the shape is unchanged to spectral accuracy and the map is smooth
+    (differentiable) in r, z and `end_theta`. Six steps: from the warm start, the largest
+    parameter change left after 4 steps is 3e-13 and after 5 at rounding, measured on caps
+    with the contact line moved by up to 4 % of the parameter range and on cold-started
+    drops. Derivatives are those of the last step alone (the earlier ones are constants
+    to it): at the root this is the implicit-function derivative, to rounding what the
+    unrolled loop gives, at a fraction of the reverse-mode cost.
     """
-    b, fine = seg.basis, seg.fine
+    b = seg.basis
     c_speed = _speed_coefficients(seg, r, z)
+    c_arc = _arc_series(seg.fine, c_speed)
     end = b.theta[-1] if end_theta is None else end_theta
     end = jnp.reshape(jnp.asarray(end, dtype=float), (1,))
-    total = (b.direction * (fine.weighted_antiderivative_from_axis(end, xp=jnp) @ c_speed))[0]
+    total = _arc_length_and_speed(seg.fine, c_speed, c_arc, end)[0][0]
     target = total * b.grading(b.theta[1:-1])
 
-    def body(_, th):
-        s = b.direction * (fine.weighted_antiderivative_from_axis(th, xp=jnp) @ c_speed)
-        ds = b.direction * b.speed_weight(th, xp=jnp) * (fine.modes(th, "even", xp=jnp) @ c_speed)
+    def newton(th, c_speed, c_arc, target):
+        s, ds = _arc_length_and_speed(seg.fine, c_speed, c_arc, th)
         return th - (s - target) / ds
 
     # Start from where the node would sit on the current parametrization.
     start = jnp.asarray(b.theta[1:-1])
     if end_theta is not None:
         start = b.theta[0] + (start - b.theta[0]) * (end[0] - b.theta[0]) / (b.theta[-1] - b.theta[0])
-    inner = jax.lax.fori_loop(0, newton_steps, body, start)
+    frozen = jax.lax.stop_gradient((start, c_speed, c_arc, target))
+    approx = jax.lax.fori_loop(0, newton_steps - 1, lambda _, th: newton(th, *frozen[1:]), frozen[0])
+    inner = newton(approx, c_speed, c_arc, target)
     theta = jnp.concatenate([jnp.asarray(b.theta[:1]), inner, end])
     r_new, z_new = evaluate(seg, coefficients(seg, r, z), theta)
     for j in b.axis_nodes:

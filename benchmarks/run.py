@@ -5,8 +5,10 @@ run, on this machine):
 
 1. `forward`: per model, compile time (`jit(...).lower(...).compile()`) and wall time of the
    compiled call (median of `--repeats`) of a `--t-end` trajectory (default 200 s, saved every
-   second): protrusive, discrete (ρ_l = 1000 µm⁻²), protrusive-adhesion, each with µ = 1660
-   Pa·s, and brownian at ρ_l = 1000 µm⁻² with its µ = 200 Pa·s.
+   second; the Brownian zipper twice as long, as in the paper): protrusive, discrete
+   (ρ_l = 1000 µm⁻²), protrusive-adhesion, each with µ = 1660 Pa·s, and brownian at
+   ρ_l = 1000 µm⁻² with its µ = 200 Pa·s; then the protrusive zipper with the explicit step at
+   the previous default (48 + 24 elements, grading 1.2), the baseline of the semi-implicit one.
 2. `gradients`: discrete model, loss = mean contact area over the save times of a
    `--grad-t-end` trajectory, as a function of x = (s0, t0, σ_prot,max); the wall time of the
    loss itself (forward), of `jax.jacfwd` and of `jax.grad`, and their ratios to the forward.
@@ -18,13 +20,14 @@ run, on this machine):
    member pays all `max_steps` steps: the budget is set to 1.3× the steps one trajectory needs
    (measured first, plain jit), and a member that runs out would show status 3.
 
-Targets (2-core CPU, issue 6): 200 s trajectory ≤ 5 s after compile; compile ≤ 30 s;
-16-trajectory vmap ≤ 8× one trajectory; gradient for 3 parameters ≤ 3× forward.
+Targets (2-core CPU, issue 14): 200 s protrusive trajectory ≤ 1.0 s after compile, discrete and
+protrusive-adhesion ≤ 1.5 s, Brownian zipper over 400 s ≤ 3 s; compile ≤ 15 s; 16-trajectory vmap
+≤ 10× one trajectory; gradient for 3 parameters ≤ 3× forward (the better of jacfwd and grad).
 
 Usage::
 
     python benchmarks/run.py [--out benchmarks/results.json] [--quick] [--repeats 1]
-        [--t-end 200] [--grad-t-end 100] [--batch-t-end 20] [--batch-sizes 1 4 16 64]
+        [--t-end 200] [--grad-t-end 200] [--batch-t-end 20] [--batch-sizes 1 4 16 64]
         [--models ...] [--sections forward gradients memory batch]
 
 `--quick` (smoke test, a few minutes): t_end 10 s, gradients at 5 s, batches of 1 and 4 at 2 s;
@@ -47,7 +50,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 MODELS = ("protrusive", "discrete", "protrusive-adhesion", "brownian")
 SECTIONS = ("forward", "gradients", "memory", "batch")
-TARGETS = {"run_s": 5.0, "compile_s": 30.0, "batch16_over_one": 8.0, "gradient_over_forward": 3.0}
+TARGETS = {"run_s": {"protrusive": 1.0, "discrete": 1.5, "protrusive-adhesion": 1.5, "brownian": 3.0},
+           "compile_s": 15.0, "batch16_over_one": 10.0, "gradient_over_forward": 3.0}
+BASELINE = "protrusive (explicit, 48 + 24, stretch 1.2)"
 GRAD_FIELDS = ("s0", "t0", "sigma_prot_max")
 
 
@@ -88,16 +93,20 @@ def _memory(compiled):
 def forward(models, t_end, repeats, log):
     import jaxspread
 
+    old_default = jaxspread.Config(n_free=48, n_disk=24, stretch=1.2, step=jaxspread.Explicit())
+    cases = [(name, name, jaxspread.Config()) for name in models]
+    if "protrusive" in models:
+        cases.append((BASELINE, "protrusive", old_default))
     rows = []
-    t_save = _save_times(t_end)
-    for name in models:
-        log(f"forward: {name}, {t_end:g} s (compile + {repeats} run(s))")
+    for label, name, config in cases:
+        t = 2 * t_end if name == "brownian" else t_end
+        log(f"forward: {label}, {t:g} s (compile + {repeats} run(s))")
         model, params = _params(name)
-        run = jaxspread.make_simulator(model, jaxspread.Config())
-        _, c, wall, traj = _compile_and_time(run, (params, t_save), repeats)
+        run = jaxspread.make_simulator(model, config, t)
+        _, c, wall, traj = _compile_and_time(run, (params, _save_times(t)), repeats)
         steps = int(traj.steps)
         rows.append({
-            "model": name, "t_end_s": t_end, "mu": float(params.mu), "rho_l": float(params.rho_l),
+            "model": label, "t_end_s": t, "mu": float(params.mu), "rho_l": float(params.rho_l),
             "compile_s": round(c, 2), "run_s": round(wall, 2), "steps": steps,
             "ms_per_step": round(1e3 * wall / max(steps, 1), 2), "status": traj.message(),
             "final_contact_area_um2": round(float(traj.contact_area[-1]), 2),
@@ -114,7 +123,7 @@ def _loss_fn(config, t_end):
 
     def loss(x):
         p = params.replace(**{k: x[i] for i, k in enumerate(GRAD_FIELDS)})
-        return jnp.mean(jaxspread.make_simulator(model, config)(p, t_save).contact_area)
+        return jnp.mean(jaxspread.make_simulator(model, config, t_end)(p, t_save).contact_area)
 
     x0 = jnp.asarray([float(getattr(params, k)) for k in GRAD_FIELDS])
     return loss, x0
@@ -144,7 +153,7 @@ def memory(t_end, compiled, log):
         log("memory: compiling forward and grad (checkpointed)")
         compiled = {"forward": jax.jit(loss).lower(x0).compile(),
                     "grad": jax.jit(jax.grad(loss)).lower(x0).compile()}
-    out = {"t_end_s": t_end, "max_steps": jaxspread.Config().max_steps,
+    out = {"t_end_s": t_end, "max_steps": jaxspread.Config().budget(t_end),
            "forward": _memory(compiled["forward"]),
            "grad_checkpointed": _memory(compiled["grad"])}
     log("memory: compiling grad without jax.checkpoint (memory analysis only, not run)")
@@ -159,7 +168,7 @@ def batch(sizes, t_end, repeats, log):
     model, params = _params("discrete")
     t_save = _save_times(t_end)
     log(f"batch: one discrete trajectory of {t_end:g} s (plain jit) to size the step budget")
-    _, c1, one_s, traj = _compile_and_time(jaxspread.make_simulator(model, jaxspread.Config()),
+    _, c1, one_s, traj = _compile_and_time(jaxspread.make_simulator(model, jaxspread.Config(), t_end),
                                            (params, t_save), repeats)
     budget = int(math.ceil(1.3 * int(traj.steps)))
     config = jaxspread.Config(max_steps=budget)
@@ -199,17 +208,24 @@ def table(res):
     lines = []
     if "forward" in res:
         lines += _heading(None, ("model", "t_end (s)", "compile (s)", "run (s)", "steps", "ms/step", "status",
-                                 "target run ≤ 5 s, compile ≤ 30 s"))
+                                 f"target run, compile ≤ {TARGETS['compile_s']:g} s"))
         for r in res["forward"]:
+            target = TARGETS["run_s"].get(r["model"])
+            verdict = "baseline" if target is None else (
+                f"run ≤ {target:g} s {_verdict(r['run_s'], target)}, compile "
+                f"{_verdict(r['compile_s'], TARGETS['compile_s'])}")
             lines.append(f"| {r['model']} | {r['t_end_s']:g} | {r['compile_s']:.1f} | {r['run_s']:.2f} | "
-                         f"{r['steps']} | {r['ms_per_step']:.2f} | {r['status']} | "
-                         f"run {_verdict(r['run_s'], TARGETS['run_s'])}, compile "
-                         f"{_verdict(r['compile_s'], TARGETS['compile_s'])} |")
+                         f"{r['steps']} | {r['ms_per_step']:.2f} | {r['status']} | {verdict} |")
+        base = next((r for r in res["forward"] if r["model"] == BASELINE), None)
+        new = next((r for r in res["forward"] if r["model"] == "protrusive"), None)
+        if base and new:
+            lines.append(f"\nprotrusive, 200 s: semi-implicit default {new['run_s']:.2f} s vs explicit at the old "
+                         f"default {base['run_s']:.2f} s ({base['run_s'] / new['run_s']:.1f}× faster, same run)")
         lines.append("")
     if "gradients" in res:
         g = res["gradients"]
         lines += _heading(f"Gradients (discrete, {g['t_end_s']:g} s, x = {', '.join(g['parameters'])}; "
-                          "target ≤ 3× forward):", ("mode", "compile (s)", "run (s)", "× forward", "target"))
+                          "target: the better of jacfwd and grad ≤ 3× forward):", ("mode", "compile (s)", "run (s)", "× forward", "target"))
         for mode in ("forward", "jacfwd", "grad"):
             r = g[mode]
             ratio = r.get("over_forward")
@@ -241,7 +257,8 @@ def table(res):
         r16 = next((r for r in b["rows"] if r["n"] == 16), None)
         if r16:
             lines.append(f"\n16-trajectory batch: {r16['over_one_plain']:.2f}× one plain trajectory "
-                         f"(target ≤ 8×: {_verdict(r16['over_one_plain'], TARGETS['batch16_over_one'])})")
+                         f"(target ≤ {TARGETS['batch16_over_one']:g}×: "
+                         f"{_verdict(r16['over_one_plain'], TARGETS['batch16_over_one'])})")
     return "\n".join(lines)
 
 
@@ -253,7 +270,7 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="short smoke run (see module docstring)")
     p.add_argument("--repeats", type=int, default=1, help="timed calls per measurement (median)")
     p.add_argument("--t-end", type=float, help="forward trajectories (s); 200, quick 10")
-    p.add_argument("--grad-t-end", type=float, help="gradient trajectories (s); 100, quick 5")
+    p.add_argument("--grad-t-end", type=float, help="gradient trajectories (s); 200, quick 5")
     p.add_argument("--batch-t-end", type=float, help="batch trajectories (s); 20, quick 2")
     p.add_argument("--batch-sizes", type=int, nargs="+", help="batch sizes; 1 4 16 64, quick 1 4")
     p.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS))
@@ -264,7 +281,7 @@ def main(argv=None):
         args.out = ("results-quick.json" if quick else
                     os.path.join(os.path.dirname(os.path.abspath(__file__)), "results.json"))
     t_end = args.t_end or (10.0 if quick else 200.0)
-    grad_t_end = args.grad_t_end or (5.0 if quick else 100.0)
+    grad_t_end = args.grad_t_end or (5.0 if quick else 200.0)
     batch_t_end = args.batch_t_end or (2.0 if quick else 20.0)
     sizes = args.batch_sizes or ([1, 4] if quick else [1, 4, 16, 64])
     if args.repeats < 1 or min(t_end, grad_t_end, batch_t_end) <= 0 or min(sizes) < 1:

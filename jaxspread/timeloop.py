@@ -58,6 +58,9 @@ class Config(eqx.Module):
     - `step`: the time-step strategy (`stepping.SemiImplicit()`, or `stepping.Explicit()` for
       comparison); it owns its Courant number.
     - `dt_max`: largest step (s).
+    - `contact_advance`: largest advance of the contact radius in one step, relative to it (at
+      the previous step's rate): the tension and protrusion laws are evaluated at the start of a
+      step, and the early, fast relative growth of a small contact is where that lag errs most.
     - `max_steps`: length of the scan (step budget); None sizes it from the last save time
       (`step_budget`), and `simulate` retries once with twice the budget if it runs out.
     - `progress`: print the simulated time every `progress` steps (0: silent).
@@ -72,6 +75,7 @@ class Config(eqx.Module):
     stretch: float = eqx.field(static=True, default=0.0)
     step: eqx.Module = eqx.field(static=True, default=SemiImplicit())
     dt_max: float = eqx.field(static=True, default=1.0)
+    contact_advance: float = eqx.field(static=True, default=0.02)
     max_steps: int | None = eqx.field(static=True, default=None)
     progress: int = eqx.field(static=True, default=0)
     checkpoint: bool = eqx.field(static=True, default=True)
@@ -114,6 +118,7 @@ class State(eqx.Module):
     fail_time: jax.Array
     steps: jax.Array
     fraction: jax.Array  # of the strategy's step size: < 1 after a rejected step
+    advance_rate: jax.Array  # dR_c/dt of the last accepted step (µm/s, no gradient)
 
 
 # A step that fails (non-finite values or an invalid contour) is retried with a quarter of its
@@ -247,7 +252,7 @@ def make_simulator(model, config=Config(), t_end=None):
         # Protrusion clocks (Eq 13): one per bond site, the initially bound ones just reset.
         activity = jnp.asarray(memory, float) if model.transient else jnp.ones(())
         return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int), zero,
-                     jnp.zeros((), int), jnp.ones(()))
+                     jnp.zeros((), int), jnp.ones(()), zero)
 
     def advance(state, params, t_end):
         r, z = state.r, state.z
@@ -255,8 +260,12 @@ def make_simulator(model, config=Config(), t_end=None):
         amplitude = _amplitude(model, params, diag, state.area_trans, state.activity)
         spectral, local = _tractions(model, seg, params, diag["tension"], amplitude, r[-1])
         tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
-        dt, (ur, uz) = config.step.velocity(boundary, r, z, spectral, local, params.mu, tau,
-                                            jnp.minimum(config.dt_max, t_end - state.t), state.fraction)
+        # The laws (Eqs 1, 11) are evaluated at the start of the step: the contact radius may
+        # advance by at most `contact_advance` of itself per step (at the last step's rate).
+        dt_contact = config.contact_advance * r[-1] / jnp.maximum(state.advance_rate, 1e-300)
+        dt_limit = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(config.dt_max, dt_contact), t_end - state.t))
+        dt, (ur, uz) = config.step.velocity(boundary, r, z, spectral, local, params.mu, tau, dt_limit,
+                                            state.fraction)
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
@@ -286,8 +295,9 @@ def make_simulator(model, config=Config(), t_end=None):
         status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, 0, 4), 2), 1)
         ok = status == 0
         retry = ((status == 1) | (status == 2)) & (state.fraction > _MIN_FRACTION)
+        rate = jax.lax.stop_gradient((r3[-1] - r[-1]) / jnp.where(dt > 0, dt, 1.0))
         new_state = State(t, r3, z3, memory, area_trans, activity, jnp.zeros((), int), t, state.steps + 1,
-                          jnp.minimum(2.0 * state.fraction, 1.0))
+                          jnp.minimum(2.0 * state.fraction, 1.0), rate)
         failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time, s_.steps, s_.fraction), state,
                              (jnp.where(retry, 0, status), state.t, state.steps + 1, 0.25 * state.fraction))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)

@@ -63,13 +63,14 @@ def test_discrete_bond_rule_converges_to_sharp_rule():
 
 def test_default_config_is_within_1_percent_of_refined_run():
     # DESIGN.md §4.6 (Fig 5B's trajectory): the default Config against 2× the elements with ¼ of
-    # the Courant number and of Δt_max, protrusive zipper over 0–200 s, from 10 s on
+    # the Courant number, Δt_max and the contact-advance limit, protrusive zipper over 0–200 s, from 10 s on
     # (`benchmarks/trajectory_convergence.py` measures every model).
     model = get_model("protrusive")
     t_save = jnp.arange(0.0, 201.0, 10.0)
     default = Config()
     fine = dataclasses.replace(default, n_free=2 * default.n_free, n_disk=2 * default.n_disk,
-                               step=SemiImplicit(courant=default.step.courant / 4), dt_max=default.dt_max / 4)
+                               step=SemiImplicit(courant=default.step.courant / 4), dt_max=default.dt_max / 4,
+                               contact_advance=default.contact_advance / 4)
     areas = []
     for config in (default, fine):
         traj = jax.jit(make_simulator(model, config, 200.0))(Params(mu=model.viscosity), t_save)

@@ -1,17 +1,20 @@
 """Time each stage of one simulation step separately (each stage jit-compiled on its own).
 
-Stages of `timeloop.make_simulator`'s step at a given `Config` (default: 48 free-surface and
-24 disk elements), on the resting cell of the discrete model (the cost of every stage is
+Stages of `timeloop.make_simulator`'s step at a given `Config` (default: the simulator's
+default, 24 free-surface and 12 disk elements), on the resting cell of the discrete model (the cost of every stage is
 independent of the shape: fixed array shapes, fixed iteration counts):
 
 - `diagnostics`: areas, volume, tension (`timeloop._diagnostics`; the step calls it 3×);
-- `traction`: curvatures, normals, cortex + protrusion stress (`timeloop._traction`);
+- `traction`: curvatures, normals, cortex + protrusion stress (`timeloop._tractions`);
+- `traction Jacobian`: ∂f/∂x of the traction for the semi-implicit step (`stepping`);
 - `kernels`: the ring-kernel table alone (targets × Gauss points of both segments, elliptic
   integrals included), as `stokes.operators` evaluates it;
 - `assembly`: all of `stokes.operators` (kernel table, log-singular corrections, interpolation
   of the densities to the Gauss points: the single- and double-layer matrices);
 - `dense solve`: `jnp.linalg.solve` of the collocation system;
 - `solve_mixed`: the whole Stokes solve (assembly + system + solve);
+- `semi-implicit velocity`: `SemiImplicit.velocity` (assembly, Jacobian, explicit solve for the
+  Courant limit, linearized solve);
 - `contact rule`: `model.contact.update` (discrete bonds, or continuum crossing);
 - `redistribution`: `geometry.redistribute` along the advected curve;
 - `full step`: the simulator's scan with every step active (`max_steps` steps, a t_end far
@@ -21,8 +24,10 @@ Each stage is timed as the median of `--repeats` calls after one warm-up call.
 
 Usage::
 
-    python benchmarks/profile_step.py [--model discrete] [--n-free 48] [--n-disk 24] [--repeats 50]
-        [--json PATH]
+    python benchmarks/profile_step.py [--model discrete] [--n-free 24] [--n-disk 12] [--repeats 50]
+        [--json PATH] [--quick]
+
+`--quick` (smoke test): 8 + 4 elements, 3 repeats, 5 full steps.
 """
 
 import argparse
@@ -53,11 +58,11 @@ def _time(fn, args, repeats):
     return compile_s, 1e3 * statistics.median(times), 1e3 * min(times)
 
 
-def stages(model_name="discrete", n_free=48, n_disk=24, full_steps=200):
+def stages(model_name="discrete", n_free=24, n_disk=12, full_steps=200):
     """[(name, fn, args, per)] for every stage; `per` divides the measured time (steps)."""
     import jaxspread
     from jaxspread import geometry as geo
-    from jaxspread import stokes
+    from jaxspread import stepping, stokes
     from jaxspread import timeloop as tl
 
     model = jaxspread.get_model(model_name)
@@ -70,10 +75,22 @@ def stages(model_name="discrete", n_free=48, n_disk=24, full_steps=200):
     def diagnostics(r, z):
         return tl._diagnostics(seg, r, z, params)
 
-    def traction(r, z):
+    def tractions(r, z):
         diag = tl._diagnostics(seg, r, z, params)
         amp = tl._amplitude(model, params, diag, diag["contact_area"], jnp.ones(()))
-        return tl._traction(model, seg, r, z, params, diag, amp)
+        return tl._tractions(model, seg, params, diag["tension"], amp, r[-1])
+
+    def traction(r, z):
+        spectral, local = tractions(r, z)
+        return stepping._total(spectral, local, r, z)
+
+    def jacobian(r, z):
+        spectral, local = tractions(r, z)
+        return stepping._traction_jacobian(stokes.mixed_system(boundary, r, z).velocity_index, spectral, local, r, z)
+
+    def semi_implicit(r, z):
+        spectral, local = tractions(r, z)
+        return stepping.SemiImplicit().velocity(boundary, r, z, spectral, local, params.mu, 1.0, 1.0)
 
     def kernel_table(r, z):
         rd, zd = boundary.disk_nodes(r[-1])
@@ -128,10 +145,12 @@ def stages(model_name="discrete", n_free=48, n_disk=24, full_steps=200):
     return [
         ("diagnostics", diagnostics, (r, z), 1),
         ("traction", traction, (r, z), 1),
+        ("traction Jacobian", jacobian, (r, z), 1),
         ("kernels", kernel_table, (r, z), 1),
         ("assembly", assembly, (r, z), 1),
         ("dense solve", jnp.linalg.solve, (a, b), 1),
         ("solve_mixed", solve_mixed, (r, z), 1),
+        ("semi-implicit velocity", semi_implicit, (r, z), 1),
         ("contact rule", contact, (r1, z1), 1),
         ("redistribution", redistribute, (r1, z1), 1),
         ("full step", full, (r, z), full_steps),
@@ -143,12 +162,15 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--model", default="discrete")
-    p.add_argument("--n-free", type=int, default=48)
-    p.add_argument("--n-disk", type=int, default=24)
+    p.add_argument("--n-free", type=int, default=24)
+    p.add_argument("--n-disk", type=int, default=12)
     p.add_argument("--repeats", type=int, default=50, help="timed calls per stage (median)")
     p.add_argument("--full-steps", type=int, default=200, help="steps of the full-step scan")
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    p.add_argument("--quick", action="store_true", help="smoke run: 8 + 4 elements, 3 repeats, 5 full steps")
     args = p.parse_args(argv)
+    if args.quick:
+        args.n_free, args.n_disk, args.repeats, args.full_steps = 8, 4, 3, 5
     from stokes_step import machine
 
     info = machine()

@@ -24,6 +24,7 @@ CASES = {  # model: (parameters besides the model's viscosity, t_end s)
     "protrusive-adhesion": ({"rho_l": 1000.0}, 200.0),
     "discrete": ({"rho_l": 1000.0}, 200.0),
     "brownian": ({"rho_l": 1000.0}, 400.0),
+    "brownian-1e4": ({"rho_l": 10000.0}, 600.0),  # the paper's 100 % density (Fig 3B)
 }
 
 
@@ -31,7 +32,7 @@ def run(model_name, extra, t_end, config, quick=False):
     """(contact areas at the save times, status message, steps, run seconds after compile)."""
     from jaxspread import Params, get_model, make_simulator
 
-    model = get_model(model_name)
+    model = get_model(model_name.split("-1e4")[0])
     params = Params(mu=model.viscosity, **extra)
     t = np.arange(0.0, t_end + 1e-9, 1.0 if quick else 5.0)
     fn = jax.jit(make_simulator(model, config, t_end))
@@ -59,7 +60,7 @@ def main(argv=None):
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smoke run: 8 elements, 5 s, two models")
-    parser.add_argument("--models", default=",".join(CASES), help="comma-separated model names")
+    parser.add_argument("--models", default=",".join(CASES), help=f"comma-separated cases: {', '.join(CASES)}")
     parser.add_argument("--sizes", default="24", help="free-surface elements of the candidates")
     parser.add_argument("--courants", default="0.2", help="Courant numbers of the candidates")
     parser.add_argument("--stretch", type=float, default=0.0, help="node grading (0: Chebyshev)")

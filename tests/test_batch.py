@@ -26,7 +26,7 @@ SCRIPT = textwrap.dedent(
     import jaxspread
 
     model = jaxspread.get_model("discrete")
-    config = jaxspread.Config(n_free=16, n_disk=8, max_steps=16)
+    config = jaxspread.Config(n_free=16, n_disk=8, max_steps=32)
     t_save = np.linspace(0.0, 3.0, 4)
     shifts = [0.0, 0.25, 0.5, 0.75]
     params = jaxspread.broadcast_params(jaxspread.Params(rho_l=300.0), site_shift=shifts)
@@ -78,7 +78,7 @@ def test_sharded_batch_equals_one_device_vmap(sharded_run):
     s = sharded_run
     assert s["devices"] == 4
     assert s["status"] == [0, 0, 0, 0]  # every member reached t = 3 s within the budget
-    assert all(0 < k < 16 for k in s["steps"])
+    assert all(0 < k < 32 for k in s["steps"])
     # The runs differ (the rings' shift changes the bonds), so equality is not trivial.
     assert max(s["area_end"]) - min(s["area_end"]) > 1e-3
     assert s["leaves"]

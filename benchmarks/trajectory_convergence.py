@@ -62,7 +62,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="smoke run: 8 elements, 5 s, two models")
     parser.add_argument("--models", default=",".join(CASES), help=f"comma-separated cases: {', '.join(CASES)}")
     parser.add_argument("--sizes", default="24", help="free-surface elements of the candidates")
-    parser.add_argument("--courants", default="0.2", help="Courant numbers of the candidates")
+    parser.add_argument("--courants", default="0.15", help="Courant numbers of the candidates")
     parser.add_argument("--stretch", type=float, default=0.0, help="node grading (0: Chebyshev)")
     parser.add_argument("--dt-max", type=float, default=1.0, help="largest step of the candidates (s)")
     parser.add_argument("--explicit", action="store_true", help="also the explicit step at 48 + 24, stretch 1.2")

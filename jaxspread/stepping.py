@@ -78,7 +78,7 @@ class SemiImplicit(eqx.Module):
     Jacobian and one more dense solve per step than `Explicit`; no capillary limit.
     """
 
-    courant: float = eqx.field(static=True, default=0.2)
+    courant: float = eqx.field(static=True, default=0.15)
 
     def velocity(self, boundary, r, z, spectral, local, mu, tension_pa, dt_limit, fraction=1.0):
         """(Δt, (u_r, u_z)) of one step from the shape (r, z); `tension_pa` is unused.

@@ -1,8 +1,7 @@
 """Spreading trajectories against the paper (DESIGN.md §4 items 5–7, 9–12).
 
 Each model runs once per module (batched over parameters with `vmap`) and the tests read the
-trajectories. Resolution: 32 free-surface elements (the contact areas differ from 48 elements
-by < 2 %, see README), to keep the suite within CI's time.
+trajectories. Resolution: 32 free-surface elements (finer than the default 24).
 """
 
 import equinox as eqx

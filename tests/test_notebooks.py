@@ -16,7 +16,7 @@ import pytest
 
 NOTEBOOK_DIR = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-CELL_TIMEOUT_S = 300
+CELL_TIMEOUT_S = 900  # a guard against hangs: a fit cell compiles the batched simulator (minutes on 2 cores)
 NOTEBOOK_TIMEOUT_S = 420  # measured fast-mode times are in the report and README; this is a ceiling
 
 

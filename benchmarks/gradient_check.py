@@ -51,6 +51,7 @@ def main():
     args.n_free = args.n_free or (8 if args.quick else 12)
     args.t_end = args.t_end or (5.0 if args.quick else 200.0)
     config = Config(n_free=args.n_free, n_disk=args.n_free // 2, step=SemiImplicit(courant=1e6),
+                    contact_advance=1e6,
                     dt_max=args.dt, max_steps=int(round(args.t_end / args.dt)) + 5)
     options = {} if args.bond_width is None else {"bond_width": args.bond_width}
     run = make_simulator(get_model(args.model, **options), config)

@@ -1,6 +1,6 @@
 """Gradients of a trajectory loss against central finite differences (float64, DESIGN.md §4.8).
 
-A fixed time step (Courant limit far above it) keeps the time grid identical
+A fixed time step (Courant and contact-advance limits far above it) keeps the time grid identical
 between the perturbed runs, so finite differences see only the parameters' effect.
 """
 
@@ -14,6 +14,7 @@ from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
 def make_loss(model_name, names, base, dt, t_end):
     # Steps well inside the Courant limit of each model, but set by `dt` alone.
     config = Config(n_free=24, n_disk=12, step=SemiImplicit(courant=1e6), dt_max=dt,
+                    contact_advance=1e6,
                     max_steps=int(round(t_end / dt)) + 5)
     run = make_simulator(get_model(model_name), config)
     t_save = jnp.linspace(0.0, t_end, 4)

@@ -71,6 +71,7 @@ def test_default_config_is_within_1_percent_of_refined_run():
     fine = dataclasses.replace(default, n_free=2 * default.n_free, n_disk=2 * default.n_disk,
                                step=SemiImplicit(courant=default.step.courant / 4), dt_max=default.dt_max / 4,
                                contact_advance=default.contact_advance / 4)
+    fine = dataclasses.replace(fine, max_steps=3 * fine.budget(200.0))  # ~4100 steps needed
     areas = []
     for config in (default, fine):
         traj = jax.jit(make_simulator(model, config, 200.0))(Params(mu=model.viscosity), t_save)

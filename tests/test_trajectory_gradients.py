@@ -38,7 +38,7 @@ CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
     pytest.param(
         "discrete", ("t0", "sigma_prot_max", "rho_l"), Params(), (66.0, 3529.0, 1000.0), 0.05, 3.0, (1e-4, 1e-7, 1e-7),
         marks=pytest.mark.xfail(strict=True, reason=(
-            "issue 14, open: with the semi-implicit step ∂L/∂t0 is 1.24 (was ≈ −1e-4); central differences "
+            "with the semi-implicit step ∂L/∂t0 is 1.24 (was ≈ −1e-4); central differences "
             "wander (1.2358, 1.2353, 1.2394 at relative steps 1e-5, 1e-6, 1e-7) against reverse mode 1.2408"))),
 ]
 

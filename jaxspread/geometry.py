@@ -160,10 +160,28 @@ def coefficients(seg: Segment, r, z):
 
 
 def evaluate(seg: Segment, coeffs, theta, deriv=0):
-    """Curve point (or its θ-derivative) at arbitrary parameters θ (jax arrays allowed)."""
+    """Curve point (or its θ-derivative) at arbitrary parameters θ (jax arrays allowed).
+
+    Equal (to rounding) to `modes(θ, parity, deriv) @ c`, summed by Clenshaw's recurrence:
+    three cos/sin per point instead of one per mode (the contact rules evaluate the curve at
+    hundreds of points in every step).
+    """
     b = seg.basis
     c_r, c_z = coeffs
-    return b.modes(theta, "odd", deriv, xp=jnp) @ c_r, b.modes(theta, "even", deriv, xp=jnp) @ c_z
+    theta = jnp.asarray(theta)
+    return (_trig_sum(c_r, b.odd_k(), b.odd_is_sine(), deriv, theta),
+            _trig_sum(c_z, b.even_k(), False, deriv, theta))
+
+
+def _trig_sum(coeffs, k, sine, deriv, theta):
+    """Σ_j coeffs[j] d^deriv/dθ^deriv [cos or sin](k_j θ), for wavenumbers k_j in arithmetic progression."""
+    k = np.asarray(k, dtype=float)
+    # d/dθ cycles cos → −sin → −cos → sin (sin is the cycle's fourth member).
+    phase = (deriv + (3 if sine else 0)) % 4
+    fn, sign = ((jnp.cos, 1.0), (jnp.sin, -1.0), (jnp.cos, -1.0), (jnp.sin, 1.0))[phase]
+    weighted = coeffs * (sign * k**deriv)
+    step = k[1] - k[0] if k.size > 1 else 1.0
+    return _clenshaw(weighted, fn(k[0] * theta), fn((k[0] + step) * theta), 2.0 * jnp.cos(step * theta))
 
 
 def _clenshaw(coeffs, phi0, phi1, alpha):

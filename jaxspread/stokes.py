@@ -164,7 +164,11 @@ _EVEN = (1, 3, 5, 7)  # M_rz, M_zz, Q_rz, Q_zz act on even (axial) densities
 
 
 def operators(boundary: Boundary, positions) -> Operators:
-    """Assemble the single- and double-layer operators for nodal `positions` [(r, z), ...]."""
+    """Assemble the single- and double-layer operators for nodal `positions` [(r, z), ...].
+
+    The kernels of every segment are evaluated in two calls (all target × Gauss-point pairs;
+    all log-subtraction pairs), so the compiled program holds one copy of each kernel formula.
+    """
     P = boundary.n_points
     r0 = jnp.zeros(P)
     z0 = jnp.zeros(P)
@@ -172,25 +176,39 @@ def operators(boundary: Boundary, positions) -> Operators:
         r0 = r0.at[pts].set(r)
         z0 = z0.at[pts].set(z)
 
+    frames = [geo.frame(seg, q.mats, r, z) for (r, z), seg, q in zip(positions, boundary.segments, boundary.quad)]
+    log_frames = [geo.frame(seg, q.log_mats, r, z) for (r, z), seg, q in zip(positions, boundary.segments, boundary.quad)]
+    # Regular quadrature: every collocation point against every Gauss point of every segment.
+    kern_all, _ = _kernels(r0[:, None], z0[:, None], _row(_concat(frames)))
+    kern_all = jnp.stack(_flatten(kern_all))  # (9, P, Σ Q_s)
+    # Log subtraction: the panels next to each collocation point (Gauss points, then the
+    # log-weighted rule), flattened over pairs and segments.
+    targets, sources = [], []
+    for q, fr, frl in zip(boundary.quad, frames, log_frames):
+        pp = q.pair_point
+        targets += [np.repeat(pp, q.pair_gauss.shape[1]), np.repeat(pp, q.quad_log)]
+        sources += [_take(fr, q.pair_gauss.ravel()), frl]
+    targets = np.concatenate(targets)
+    log_all = jnp.stack(_flatten(_log_kernels(r0[targets], z0[targets], _concat(sources))))  # (9, Σ pairs)
+
     single = []
     double = jnp.zeros((2 * P, 2 * P))
     rigid = jnp.zeros((3, P))  # ∫R_r, ∫Q_rz, ∫Q_zz over the whole contour, per point
-    for (r, z), seg, q, pts in zip(positions, boundary.segments, boundary.quad, boundary.node_points):
+    col, pos = 0, 0
+    for seg, q, pts, fr, frl in zip(boundary.segments, boundary.quad, boundary.node_points, frames, log_frames):
         n1 = seg.n + 1
-        fr = geo.frame(seg, q.mats, r, z)
-        wj = q.weights * fr.jac
-        kern, _ = _kernels(r0[:, None], z0[:, None], _row(fr))
-        kern = jnp.stack(_flatten(kern)) * wj[None, None, :]  # (9, P, Q)
-        # Log subtraction on the panels next to each collocation point ...
         pp, pg = q.pair_point, q.pair_gauss
-        frg = geo.Frame(*(getattr(fr, f)[pg] for f in _FIELDS))
-        klog = jnp.stack(_flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frg)))
+        wj = q.weights * fr.jac
+        kern = kern_all[:, :, col:col + wj.shape[0]] * wj[None, None, :]  # (9, P, Q)
+        col += wj.shape[0]
+        n_gauss, n_log = pg.size, len(pp) * q.quad_log
+        klog = log_all[:, pos:pos + n_gauss].reshape(9, *pg.shape)
+        kadd = log_all[:, pos + n_gauss:pos + n_gauss + n_log].reshape(9, len(pp), q.quad_log)
+        pos += n_gauss + n_log
+        # Log subtraction on the panels next to each collocation point ...
         kern = kern.at[:, pp[:, None], pg].add(klog * (-q.pair_logt * wj[pg])[None])
         # ... and the log-weighted Gauss integral of what was subtracted.
-        frl = geo.frame(seg, q.log_mats, r, z)
-        frl = geo.Frame(*(getattr(frl, f).reshape(len(pp), q.quad_log) for f in _FIELDS))
-        kadd = jnp.stack(_flatten(_log_kernels(r0[pp][:, None], z0[pp][:, None], frl)))
-        kadd = kadd * (q.log_weights * frl.jac)[None]  # (9, pairs, Qlog)
+        kadd = kadd * (q.log_weights * frl.jac.reshape(len(pp), q.quad_log))[None]  # (9, pairs, Qlog)
 
         def blocks(comps, interp, log_interp):
             out = (kern[comps,].reshape(len(comps) * P, -1) @ interp).reshape(len(comps), P, n1)
@@ -211,6 +229,14 @@ def operators(boundary: Boundary, positions) -> Operators:
     double = double.at[P + idx, idx].add(-rigid[1])
     double = double.at[P + idx, P + idx].add(-rigid[2])
     return Operators(single, double, rigid)
+
+
+def _concat(frames):
+    return geo.Frame(*(jnp.concatenate([getattr(f, k) for f in frames]) for k in _FIELDS))
+
+
+def _take(frame, index):
+    return geo.Frame(*(getattr(frame, k)[index] for k in _FIELDS))
 
 
 _FIELDS = ("r", "z", "nr", "nz", "jac")

@@ -191,10 +191,15 @@ def _clenshaw(coeffs, phi0, phi1, alpha):
     cos and sin of an arithmetic progression of angles jh·θ + β satisfy it with α = 2 cos hθ,
     so a trigonometric sum costs two multiply-adds per term and no table of cosines.
     """
-    b1 = jnp.zeros_like(alpha)
-    b2 = jnp.zeros_like(alpha)
-    for j in range(coeffs.shape[0] - 1, 0, -1):
-        b1, b2 = coeffs[j] + alpha * b1 - b2, b1
+    alpha = jnp.asarray(alpha)
+    zero = jnp.zeros(jnp.broadcast_shapes(alpha.shape, coeffs.shape[1:]), alpha.dtype)
+
+    def step(carry, c):
+        b1, b2 = carry
+        return (c + alpha * b1 - b2, b1), None
+
+    # A rolled loop (partly unrolled): one copy of the recurrence in the compiled program.
+    (b1, b2), _ = jax.lax.scan(step, (zero, zero), coeffs[1:][::-1], unroll=4)
     return phi0 * (coeffs[0] - b2) + phi1 * b1
 
 

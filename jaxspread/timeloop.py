@@ -87,19 +87,25 @@ class Config(eqx.Module):
         return step_budget(self, t_end)
 
 
-# Steps a run needs beyond t_end/Δt_max, per unit of 1/Courant (fast early spreading), with margin.
+# Steps a run needs beyond t_end/Δt_max, per unit of 1/Courant (fast early spreading), at 24
+# free-surface elements; the Courant-limited steps grow in proportion to the element count
+# (measured: 198 at 12 elements, 440 at 24, discrete model, 190–200 s, Courant 0.15).
 _COURANT_STEPS = 60.0
+_COURANT_ELEMENTS = 24
 _DEFAULT_T_END = 600.0  # budget of a simulator built without a known end time
 
 
 def step_budget(config, t_end):
     """Scan length for a run to `t_end` (s): t_end/Δt_max plus the Courant-limited steps, × 1.25.
 
+    The Courant-limited steps (the fast early spreading) are 60/Courant at 24 free-surface
+    elements, in proportion to `n_free`.
+
     Under `vmap` and in reverse mode every step of the scan is paid for, so the budget is sized
     to need rather than generously; `simulate` and `simulate_batch` retry once with twice it.
     """
     courant = getattr(config.step, "courant", 0.1)
-    need = float(t_end) / config.dt_max + _COURANT_STEPS / courant
+    need = float(t_end) / config.dt_max + _COURANT_STEPS / courant * config.n_free / _COURANT_ELEMENTS
     if isinstance(config.step, Explicit):
         need *= 3.0  # the capillary limit, not accuracy, sets the explicit step
     return int(np.ceil(1.25 * need)) + 8

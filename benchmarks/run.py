@@ -30,8 +30,8 @@ Usage::
         [--t-end 200] [--grad-t-end 200] [--batch-t-end 20] [--batch-sizes 1 4 16 64]
         [--models ...] [--sections forward gradients memory batch]
 
-`--quick` (smoke test, a few minutes): t_end 10 s, gradients at 5 s, batches of 1 and 4 at 2 s;
-written to ./results-quick.json unless `--out` is given.
+`--quick` (smoke test, a few minutes): 8 + 4 elements, t_end 10 s, gradients at 5 s, batches of 1
+and 4 at 2 s; written to ./results-quick.json unless `--out` is given.
 """
 
 import argparse
@@ -90,11 +90,11 @@ def _memory(compiled):
     return parts
 
 
-def forward(models, t_end, repeats, log):
+def forward(models, t_end, repeats, log, elements):
     import jaxspread
 
-    old_default = jaxspread.Config(n_free=48, n_disk=24, stretch=1.2, step=jaxspread.Explicit())
-    cases = [(name, name, jaxspread.Config()) for name in models]
+    old_default = jaxspread.Config(**{"n_free": 48, "n_disk": 24, **elements}, stretch=1.2, step=jaxspread.Explicit())
+    cases = [(name, name, jaxspread.Config(**elements)) for name in models]
     if "protrusive" in models:
         cases.append((BASELINE, "protrusive", old_default))
     rows = []
@@ -129,10 +129,10 @@ def _loss_fn(config, t_end):
     return loss, x0
 
 
-def gradients(t_end, repeats, log):
+def gradients(t_end, repeats, log, elements):
     import jaxspread
 
-    loss, x0 = _loss_fn(jaxspread.Config(), t_end)
+    loss, x0 = _loss_fn(jaxspread.Config(**elements), t_end)
     out = {"t_end_s": t_end, "parameters": list(GRAD_FIELDS), "loss": "mean contact area (µm²)"}
     compiled = {}
     for mode, fn in (("forward", loss), ("jacfwd", jax.jacfwd(loss)), ("grad", jax.grad(loss))):
@@ -145,35 +145,35 @@ def gradients(t_end, repeats, log):
     return out, compiled, (loss, x0)
 
 
-def memory(t_end, compiled, log):
+def memory(t_end, compiled, log, elements):
     import jaxspread
 
     if compiled is None:  # gradients section skipped: compile what is needed here
-        loss, x0 = _loss_fn(jaxspread.Config(), t_end)
+        loss, x0 = _loss_fn(jaxspread.Config(**elements), t_end)
         log("memory: compiling forward and grad (checkpointed)")
         compiled = {"forward": jax.jit(loss).lower(x0).compile(),
                     "grad": jax.jit(jax.grad(loss)).lower(x0).compile()}
-    out = {"t_end_s": t_end, "max_steps": jaxspread.Config().budget(t_end),
+    out = {"t_end_s": t_end, "max_steps": jaxspread.Config(**elements).budget(t_end),
            "forward": _memory(compiled["forward"]),
            "grad_checkpointed": _memory(compiled["grad"])}
     log("memory: compiling grad without jax.checkpoint (memory analysis only, not run)")
-    loss, x0 = _loss_fn(jaxspread.Config(checkpoint=False), t_end)
+    loss, x0 = _loss_fn(jaxspread.Config(**elements, checkpoint=False), t_end)
     out["grad_no_checkpoint"] = _memory(jax.jit(jax.grad(loss)).lower(x0).compile())
     return out
 
 
-def batch(sizes, t_end, repeats, log):
+def batch(batch_sizes, t_end, repeats, log, elements):
     import jaxspread
 
     model, params = _params("discrete")
     t_save = _save_times(t_end)
     log(f"batch: one discrete trajectory of {t_end:g} s (plain jit) to size the step budget")
-    _, c1, one_s, traj = _compile_and_time(jaxspread.make_simulator(model, jaxspread.Config(), t_end),
+    _, c1, one_s, traj = _compile_and_time(jaxspread.make_simulator(model, jaxspread.Config(**elements), t_end),
                                            (params, t_save), repeats)
     budget = int(math.ceil(1.3 * int(traj.steps)))
-    config = jaxspread.Config(max_steps=budget)
+    config = jaxspread.Config(**elements, max_steps=budget)
     rows = []
-    for n in sizes:
+    for n in batch_sizes:
         log(f"batch: vmap over {n} trajectories, max_steps = {budget}")
         pb = jaxspread.broadcast_params(params, site_shift=np.arange(n) / n)
         run = jax.vmap(jaxspread.make_simulator(model, config), in_axes=(0, None))
@@ -298,15 +298,18 @@ def main(argv=None):
     info["devices"] = [str(d) for d in jax.devices()]
     res = {"machine": info, "quick": quick, "targets": TARGETS,
            "command": " ".join(["python benchmarks/run.py"] + (argv if argv is not None else sys.argv[1:]))}
+    # --quick checks that every section runs, not the numbers: 8 + 4 elements compile fastest.
+    elements = {"n_free": 8, "n_disk": 4} if quick else {}
+    res["elements"] = elements or "Config() defaults"
     if "forward" in args.sections:
-        res["forward"] = forward(args.models, t_end, args.repeats, log)
+        res["forward"] = forward(args.models, t_end, args.repeats, log, elements)
     compiled = None
     if "gradients" in args.sections:
-        res["gradients"], compiled, _ = gradients(grad_t_end, args.repeats, log)
+        res["gradients"], compiled, _ = gradients(grad_t_end, args.repeats, log, elements)
     if "memory" in args.sections:
-        res["memory"] = memory(grad_t_end, compiled, log)
+        res["memory"] = memory(grad_t_end, compiled, log, elements)
     if "batch" in args.sections:
-        res["batch"] = batch(sizes, batch_t_end, args.repeats, log)
+        res["batch"] = batch(sizes, batch_t_end, args.repeats, log, elements)
     res["total_s"] = round(time.perf_counter() - start, 1)
     res["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     print(f"# {info['processor']}, {info['nproc']} CPUs, jax {info['jax']} ({info['backend']}: "

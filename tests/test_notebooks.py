@@ -16,8 +16,9 @@ import pytest
 
 NOTEBOOK_DIR = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-CELL_TIMEOUT_S = 900  # a guard against hangs: a fit cell compiles the batched simulator (minutes on 2 cores)
-NOTEBOOK_TIMEOUT_S = 420  # measured fast-mode times are in the report and README; this is a ceiling
+# A guard against hangs, not a speed test (speed is measured in benchmarks/): a fit cell compiles
+# the batched simulator several times (minutes on 2 cores).
+CELL_TIMEOUT_S = 900
 
 
 def test_notebooks_exist():
@@ -45,4 +46,3 @@ def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     client.execute()  # raises CellExecutionError (with the cell and traceback) on any error
     elapsed = time.perf_counter() - start
     print(f"{path.name}: {elapsed:.1f} s")
-    assert elapsed < NOTEBOOK_TIMEOUT_S, f"{path.name} took {elapsed:.0f} s in fast mode"

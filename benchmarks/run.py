@@ -52,7 +52,6 @@ MODELS = ("protrusive", "discrete", "protrusive-adhesion", "brownian")
 SECTIONS = ("forward", "gradients", "memory", "batch")
 TARGETS = {"run_s": {"protrusive": 1.0, "discrete": 1.5, "protrusive-adhesion": 1.5, "brownian": 3.0},
            "compile_s": 15.0, "batch16_over_one": 10.0, "gradient_over_forward": 3.0}
-BASELINE = "protrusive (explicit, 48 + 24, stretch 1.2)"
 GRAD_FIELDS = ("s0", "t0", "sigma_prot_max")
 
 
@@ -95,8 +94,9 @@ def forward(models, t_end, repeats, log, elements):
 
     old_default = jaxspread.Config(**{"n_free": 48, "n_disk": 24, **elements}, stretch=1.2, step=jaxspread.Explicit())
     cases = [(name, name, jaxspread.Config(**elements)) for name in models]
+    baseline = f"protrusive (explicit, {old_default.n_free} + {old_default.n_disk}, stretch 1.2)"
     if "protrusive" in models:
-        cases.append((BASELINE, "protrusive", old_default))
+        cases.append((baseline, "protrusive", old_default))
     rows = []
     for label, name, config in cases:
         t = 2 * t_end if name == "brownian" else t_end
@@ -106,7 +106,7 @@ def forward(models, t_end, repeats, log, elements):
         _, c, wall, traj = _compile_and_time(run, (params, _save_times(t)), repeats)
         steps = int(traj.steps)
         rows.append({
-            "model": label, "t_end_s": t, "mu": float(params.mu), "rho_l": float(params.rho_l),
+            "model": label, "baseline": label == baseline, "t_end_s": t, "mu": float(params.mu), "rho_l": float(params.rho_l),
             "compile_s": round(c, 2), "run_s": round(wall, 2), "steps": steps,
             "ms_per_step": round(1e3 * wall / max(steps, 1), 2), "status": traj.message(),
             "final_contact_area_um2": round(float(traj.contact_area[-1]), 2),
@@ -216,10 +216,10 @@ def table(res):
                 f"{_verdict(r['compile_s'], TARGETS['compile_s'])}")
             lines.append(f"| {r['model']} | {r['t_end_s']:g} | {r['compile_s']:.1f} | {r['run_s']:.2f} | "
                          f"{r['steps']} | {r['ms_per_step']:.2f} | {r['status']} | {verdict} |")
-        base = next((r for r in res["forward"] if r["model"] == BASELINE), None)
+        base = next((r for r in res["forward"] if r.get("baseline")), None)
         new = next((r for r in res["forward"] if r["model"] == "protrusive"), None)
         if base and new:
-            lines.append(f"\nprotrusive, 200 s: semi-implicit default {new['run_s']:.2f} s vs explicit at the old "
+            lines.append(f"\nprotrusive, {new['t_end_s']:g} s: semi-implicit default {new['run_s']:.2f} s vs explicit at the old "
                          f"default {base['run_s']:.2f} s ({base['run_s'] / new['run_s']:.1f}× faster, same run)")
         lines.append("")
     if "gradients" in res:

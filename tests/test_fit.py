@@ -85,9 +85,8 @@ def recovery(synthetic):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="with the semi-implicit step the fit from 30 % off stops in a local "
-                   "minimum (½χ² 69.8 against 68.4 at the truth, t0 = 32.8 s against 50): the global "
-                   "search of issue 17")
+@pytest.mark.xfail(strict=True, reason="Levenberg–Marquardt from 30 % off stops in a local minimum above the "
+                   "truth's cost (t0 far from its true value): it needs a global search over starts")
 def test_fit_reaches_the_cost_of_the_truth_and_recovers_onsets_and_force(recovery):
     problem, data, result = recovery
     truth = problem.pack(Params(**TRUTH), [ONSETS[c.density] for c in data])

@@ -34,6 +34,16 @@ class Model(eqx.Module):
     contact: eqx.Module
     viscosity: float = eqx.field(static=True)
 
+    @property
+    def discrete(self):
+        """Whether ligand sits on discrete rings (then `site_shift` and the bond width apply)."""
+        return isinstance(self.contact, DiscreteContact)
+
+    @property
+    def uses_density(self):
+        """Whether the ligand density `rho_l` enters the model (adhesion stress or bond sites)."""
+        return self.adhesion or self.discrete
+
 
 def brownian():
     """Brownian zipper (Figs 3, 4): adhesion-driven spreading of a passive drop."""

@@ -41,9 +41,9 @@ import math
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from jaxspread.elliptic import ellipke
+from .elliptic import ellipke, horner, pochhammer
+from .quadrature import gauss_legendre
 
 _MARGIN = 12.0  # M: extent in u on either side of the bulk; drops ≲ e^(−2M) ≈ 4e-11
 _SOFTMAX_SHARPNESS = 4.0  # smooth-max offset ln2/4 at a tie, e^(−4M) at the far end
@@ -51,19 +51,12 @@ _M_SERIES = 0.1  # below this elliptic parameter the D⁻⁵ ring integrals use 
 _N_SERIES = 8  # terms in (b/a)²: truncation ≲ 1e-17 at m = 0.1
 
 
-def _pochhammer(x, n):
-    out = 1.0
-    for i in range(n):
-        out *= x + i
-    return out
-
-
 def _series_coefficients(nu, n_terms):
     """Coefficients of F_ν/(2πa^−ν) and J_ν/(2πa^−ν) in powers of t = (b/a)²."""
     factorial = math.factorial
-    cf = [_pochhammer(nu, 2 * j) / (4**j * factorial(j) ** 2) for j in range(n_terms)]
+    cf = [pochhammer(nu, 2 * j) / (4**j * factorial(j) ** 2) for j in range(n_terms)]
     cj = [
-        _pochhammer(nu, 2 * j + 1)
+        pochhammer(nu, 2 * j + 1)
         / factorial(2 * j + 1)
         * factorial(2 * j + 2)
         / (4 ** (j + 1) * factorial(j + 1) ** 2)
@@ -73,13 +66,6 @@ def _series_coefficients(nu, n_terms):
 
 
 _CF52, _CJ52 = _series_coefficients(2.5, _N_SERIES)
-
-
-def _polyval(coefficients, t):
-    out = jnp.zeros_like(t) + coefficients[-1]
-    for c in reversed(coefficients[:-1]):
-        out = out * t + c
-    return out
 
 
 def _smooth_max(x, y):
@@ -120,8 +106,8 @@ def _ring_integrals(r, rho, h, q):
     # Series in t = (b/a)², with the factor r of ρJ − rF explicit (exact zero on the axis).
     t = (b / a) ** 2
     base = 2.0 * jnp.pi * a ** (-2.5)
-    f52_s = base * _polyval(_CF52, t)
-    rj52_s = base * r * (2.0 * rho * rho / a * _polyval(_CJ52, t) - _polyval(_CF52, t))
+    f52_s = base * horner(_CF52, t)
+    rj52_s = base * r * (2.0 * rho * rho / a * horner(_CJ52, t) - horner(_CF52, t))
 
     f52 = jnp.where(use_series, f52_s, f52_c)
     rj52 = jnp.where(use_series, rj52_s, rj52_c)
@@ -139,11 +125,6 @@ def _ring_integrals(r, rho, h, q):
     )
     rj4 = jnp.pi * r * g * s72
     return (f52, f4), (rj52, rj4)
-
-
-def _gauss_legendre(n):
-    x, w = np.polynomial.legendre.leggauss(n)
-    return jnp.asarray(0.5 * (x + 1.0)), jnp.asarray(0.5 * w)
 
 
 def _point_integrals(r, h, contact_radius, D0, nodes, weights):
@@ -185,7 +166,7 @@ def adhesion_stress(r, z, contact_radius, rho_l, sigma_o, D0, n_radial=32):
     """
     dtype = jnp.result_type(float)  # float64 under jax_enable_x64
     r, z = jnp.broadcast_arrays(jnp.asarray(r, dtype=dtype), jnp.asarray(z, dtype=dtype))
-    nodes, weights = _gauss_legendre(n_radial)
+    nodes, weights = (jnp.asarray(a) for a in gauss_legendre(n_radial))
     h = z + D0
 
     def one_point(r_i, h_i):

@@ -109,6 +109,17 @@ def horner(coeffs, x):
     return out
 
 
+def pochhammer(x, n):
+    """Rising factorial (x)_n = x(x + 1)…(x + n − 1), in the arithmetic of x.
+
+    A `Fraction` gives an exact `Fraction` and a float a float; (x)_0 = 1 of the same type.
+    """
+    out = x**0
+    for i in range(n):
+        out *= x + i
+    return out
+
+
 _B_POLY = moment_polynomial(1, 1)  # (E − m1 K)/m = L_{1,1}
 _D_POLY = moment_polynomial(3, 1)  # (K − E)/m = L_{3,1}
 

@@ -32,17 +32,10 @@ from math import comb, factorial
 import jax.numpy as jnp
 import numpy as np
 
-from .elliptic import SMALL_M, ellipke, horner, moment_polynomial, small_m_polynomial
+from .elliptic import SMALL_M, ellipke, horner, moment_polynomial, pochhammer, small_m_polynomial
 
 _ORDERS = ((1, 0), (1, 1), (3, 0), (3, 1), (3, 2), (5, 0), (5, 1), (5, 2), (5, 3))
 _LOG_DEGREE = 6  # degree of the Taylor polynomial of the log coefficient in m1
-
-
-def _pochhammer(x, j):
-    out = Fraction(1)
-    for i in range(j):
-        out *= x + i
-    return out
 
 
 def _log_coefficients(n, k, degree):
@@ -54,8 +47,8 @@ def _log_coefficients(n, k, degree):
     """
     depth = degree + 4
     half = Fraction(1, 2)
-    a = [(_pochhammer(half, j) / factorial(j)) ** 2 for j in range(depth)]
-    b = [_pochhammer(half, j) * _pochhammer(-half, j) / factorial(j) ** 2 for j in range(depth)]
+    a = [(pochhammer(half, j) / factorial(j)) ** 2 for j in range(depth)]
+    b = [pochhammer(half, j) * pochhammer(-half, j) / factorial(j) ** 2 for j in range(depth)]
     shift = 2  # series stored as coefficients of m1^(i - shift)
 
     def series(coeffs):

@@ -5,6 +5,8 @@ Each is an independent closed form from the literature, not computed by the solv
 
 import numpy as np
 
+from .stresses import MN_PER_M_PER_UM_IN_PA
+
 
 def point_force_flow(r, z, nr, nz, z_force, mu=1.0):
     """Stokes flow of a unit axial point force at (0, z_force): (u_r, u_z), (f_r, f_z).
@@ -65,7 +67,7 @@ def young_dupre_contact_area(gamma, volume, tension_law, area0):
     def residual(area):
         height, sphere, cell_area = spherical_cap(area, volume)
         cos_theta = (sphere - height) / sphere
-        tau = float(tension_law(cell_area / area0)) * 1000.0  # mN/m → Pa·µm
+        tau = float(tension_law(cell_area / area0)) * MN_PER_M_PER_UM_IN_PA  # mN/m → Pa·µm
         return tau * (1.0 + cos_theta) - gamma
 
     # τ(1 + cos θ_c) grows with the contact area (flatter caps, higher tension): bisection.

@@ -9,14 +9,14 @@ import numpy as np
 from numpy.polynomial import legendre
 
 from . import geometry as geo
-from . import stokes
+from . import stokes, stresses
 
 
 def tension_traction(seg, r, z, tension):
-    """Laplace traction −τ(κ_m + κ_a)·n at the nodes (τ in stress × length units)."""
+    """Laplace traction −τ(κ_m + κ_a)·n at the nodes (`stresses.laplace_stress`; τ in stress × length)."""
     km, ka = geo.curvatures(seg, r, z)
     nr, nz = geo.node_normals(seg, r, z)
-    return -tension * (km + ka) * nr, -tension * (km + ka) * nz
+    return stresses.laplace_stress(tension, km, ka, nr, nz)
 
 
 def relaxation_stepper(boundary: stokes.DropBoundary, tension, mu, dt):

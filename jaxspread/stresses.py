@@ -7,6 +7,20 @@ lengths in µm and tension in mN/m (1 mN/m / 1 µm = 1000 Pa).
 import jax.numpy as jnp
 
 MN_PER_M_PER_UM_IN_PA = 1000.0
+"""A tension of 1 mN/m over a length of 1 µm is 1000 Pa (1 mN/m = 1000 Pa·µm): the one unit factor
+between the interface's tensions (mN/m) and stresses (Pa) at lengths in µm."""
+
+
+def laplace_stress(tension, kappa_m, kappa_a, nr, nz):
+    """Laplace stress −τ(κ_m + κ_a)·n of a uniform surface tension, in any consistent units.
+
+    **Arguments:** `tension` τ in stress × length (Pa·µm gives Pa); principal curvatures (1/length,
+    positive when convex); outward unit normal (nr, nz).
+
+    **Returns:** (σ_r, σ_z) in the units of τ·κ.
+    """
+    normal = -tension * (kappa_m + kappa_a)
+    return normal * nr, normal * nz
 
 
 def cortex_stress(tension, kappa_m, kappa_a, nr, nz):
@@ -15,8 +29,7 @@ def cortex_stress(tension, kappa_m, kappa_a, nr, nz):
     **Arguments:** `tension` τ (mN/m); principal curvatures (1/µm, positive when convex);
     outward unit normal (nr, nz).
     """
-    normal = -MN_PER_M_PER_UM_IN_PA * tension * (kappa_m + kappa_a)
-    return normal * nr, normal * nz
+    return laplace_stress(MN_PER_M_PER_UM_IN_PA * tension, kappa_m, kappa_a, nr, nz)
 
 
 def protrusion_profile(s, s_contact, s0):

@@ -65,10 +65,17 @@ def tension(area_ratio, upper_slope=_TENSION_PAPER_UPPER_SLOPE):
     return jnp.where(x < _X_BLEND_LO, lower, jnp.where(x < _X_BLEND_HI, blend, upper))
 
 
-def _smoothstep(t):
-    """C¹ cubic step 3t² − 2t³ on [0, 1], constant outside."""
-    t = jnp.clip(t, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
+def smoothstep(x):
+    """C¹ cubic step: 3x² − 2x³ on [0, 1], 0 below, 1 above.
+
+    Compact support: the step is exactly 0 and 1 outside [0, 1], unlike a sigmoid, whose
+    exponential tails leave every input partly switched. Eq 11's blend in X is then exactly the
+    lower branch below X = 1.13 and exactly the middle branch above 1.39, and the soft bond rule
+    (`contact.bond_step`) forms no bond at all farther than half a width above the threshold (a
+    sigmoid's tail lets a stalled contact line creep ring by ring at a rate ∝ e^(−Δh/w)).
+    """
+    x = jnp.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 def _middle_branch(excess_area, saturation_area, blend_half_width):
@@ -83,7 +90,7 @@ def _middle_branch(excess_area, saturation_area, blend_half_width):
     # Hermite basis; the end value is 1 with zero slope.
     h00 = (1.0 + 2.0 * t) * (1.0 - t) ** 2
     h10 = t * (1.0 - t) ** 2
-    h01 = t * t * (3.0 - 2.0 * t)
+    h01 = smoothstep(t)
     hermite = h00 * start_value + h10 * span * start_slope + h01
     return jnp.where(
         excess_area < start, sqrt_branch, jnp.where(excess_area < start + span, hermite, 1.0)
@@ -140,7 +147,7 @@ def protrusion_fraction(
     a_ref = jnp.maximum(a_ref, 1e-12)  # a zero reference area (no contact yet) must not give inf
     lower = jnp.minimum(_P_LOW_0 + _P_LOW_1 * a_c / a_ref, 1.0)
     middle = _middle_branch(a_c - a_trans, saturation_area, blend_half_width)
-    weight = _smoothstep((x - _X_BLEND_LO) / (_X_BLEND_HI - _X_BLEND_LO))
+    weight = smoothstep((x - _X_BLEND_LO) / (_X_BLEND_HI - _X_BLEND_LO))
     return lower + weight * (middle - lower)
 
 

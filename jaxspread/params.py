@@ -9,6 +9,7 @@ fields.
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import equinox as eqx
 import numpy as np
@@ -87,25 +88,52 @@ def names():
     return tuple(f.name for f in dataclasses.fields(Params))
 
 
-# Allowed ranges: (lower bound, lower bound inclusive, upper bound, unit); values must be finite.
-_RANGES = {
-    "d0": (0.0, False, math.inf, "µm"),
-    "mu": (0.0, False, math.inf, "Pa·s"),
-    "s0": (0.0, False, math.inf, "µm"),
-    "sigma_prot_max": (0.0, True, math.inf, "Pa"),
-    "t0": (0.0, False, math.inf, "s"),
-    "sigma_o": (0.0, True, math.inf, "Pa"),
-    "D0": (0.0, False, math.inf, "µm"),
-    "rho_l": (0.0, True, math.inf, "µm⁻²"),
-    "kBT": (0.0, False, math.inf, "J"),
-    "kappa_b": (0.0, False, math.inf, "J"),
-    "receptor_density": (0.0, False, math.inf, "µm⁻²"),
-    "receptor_sharpness": (1.0, True, math.inf, ""),
-    "A_trans_dA": (20.0, False, math.inf, "µm²"),
-    "A_trans_ref": (0.0, False, math.inf, "µm²"),
-    "contact_radius0": (0.0, False, math.inf, "µm"),
-    "site_shift": (0.0, True, 1.0, "(fraction of the site spacing)"),
+class FieldInfo(NamedTuple):
+    """What a `Params` field means, its unit and its allowed range (values must also be finite)."""
+
+    meaning: str  # one line, with the paper's equation
+    unit: str  # interface unit; "" when dimensionless
+    lower: float
+    lower_inclusive: bool
+    upper: float  # inclusive
+
+    def allowed(self, with_unit=True):
+        """The allowed range as text, e.g. `(0, ∞) µm` or `[0, 1]`."""
+        return _describe_range(self.lower, self.lower_inclusive, self.upper, self.unit if with_unit else "")
+
+
+FIELDS = {
+    "d0": FieldInfo("resting cell diameter", "µm", 0.0, False, math.inf),
+    "mu": FieldInfo("cytoplasmic viscosity (Eqs 2–4)", "Pa·s", 0.0, False, math.inf),
+    "s0": FieldInfo("decay length of the protrusion stress along the free surface (Eq 8)", "µm",
+                    0.0, False, math.inf),
+    "sigma_prot_max": FieldInfo("maximal protrusion stress (Eq 11)", "Pa", 0.0, True, math.inf),
+    "t0": FieldInfo("decay time of the protrusion after the latest new bond (Eq 13)", "s",
+                    0.0, False, math.inf),
+    "sigma_o": FieldInfo("adhesion stress scale (Eq 6)", "Pa", 0.0, True, math.inf),
+    "D0": FieldInfo("range of the adhesion potential; ligand plane depth below the contact plane (Eq 6)",
+                    "µm", 0.0, False, math.inf),
+    "rho_l": FieldInfo("ligand density (Eqs 6, 12)", "µm⁻²", 0.0, True, math.inf),
+    "kBT": FieldInfo("thermal energy (Eq 12)", "J", 0.0, False, math.inf),
+    "kappa_b": FieldInfo("membrane bending modulus (Eq 12)", "J", 0.0, False, math.inf),
+    "receptor_density": FieldInfo("receptor density of the receptor-limited variant (Fig 8B)", "µm⁻²",
+                                  0.0, False, math.inf),
+    "receptor_sharpness": FieldInfo("exponent p of the soft minimum of ligand and receptor densities",
+                                    "", 1.0, True, math.inf),
+    "A_trans_dA": FieldInfo("contact-area excess over A_c,trans at which the protrusion saturates (Eq 11)",
+                            "µm²", 20.0, False, math.inf),
+    "A_trans_ref": FieldInfo("reference contact area of the lower branch of Eq 11", "µm²",
+                             0.0, False, math.inf),
+    "contact_radius0": FieldInfo("initial contact radius of the resting sphere", "µm", 0.0, False, math.inf),
+    "site_shift": FieldInfo("lateral shift of the discrete ligand rings", "(fraction of the site spacing)",
+                            0.0, True, 1.0),
 }
+"""Meaning, unit and allowed range of every `Params` field, in declaration order (what `validate`
+checks, and what a parameter table shows). `site_shift`'s unit is a description in parentheses."""
+assert tuple(FIELDS) == names(), "FIELDS must list every Params field, in order"
+
+# (lower bound, lower bound inclusive, upper bound, unit) of each field: `FIELDS` as tuples (cli.py reads it).
+_RANGES = {name: (f.lower, f.lower_inclusive, f.upper, f.unit) for name, f in FIELDS.items()}
 
 
 def _describe_range(lower, inclusive, upper, unit):
@@ -131,10 +159,10 @@ def validate(params):
             raise ValueError(
                 f"parameter {name} = {value!r} is not a concrete number (validate before jit/vmap)"
             ) from error
-        lower, inclusive, upper, unit = _RANGES[name]
-        allowed = _describe_range(lower, inclusive, upper, unit)
-        bad_lower = array < lower if inclusive else array <= lower
-        bad = ~np.isfinite(array) | bad_lower | (array > upper)
+        field = FIELDS[name]
+        allowed = field.allowed()
+        bad_lower = array < field.lower if field.lower_inclusive else array <= field.lower
+        bad = ~np.isfinite(array) | bad_lower | (array > field.upper)
         if np.any(bad):
             shown = float(array[bad].flat[0]) if array.ndim else float(array)
             raise ValueError(

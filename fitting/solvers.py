@@ -6,8 +6,7 @@ Jacobian J):
 - `LevenbergMarquardt` (default): Gauss–Newton steps (JᵀJ + λ·diag JᵀJ)δ = −Jᵀr with adaptive
   damping. J comes from the problem's Jacobian strategy (`FitProblem.jacobian`: finite
   differences of the simulated curves by default, or one forward-mode pass with p tangents); the
-  onset columns are exact and cheap (they only enter the interpolation). Typically converges in
-  5–15 Jacobians.
+  onset columns are exact and cheap (they only enter the interpolation).
 - `OptaxSolver`: any optax gradient transformation (default Adam, then L-BFGS) on the scalar cost,
   with gradients by reverse mode through the checkpointed scan.
 

@@ -30,9 +30,8 @@ How it is computed (all closed forms checked in tests/test_adhesion.py):
   cluster at the contact edge and under the point and move smoothly with r, z and R_c, so the
   result is differentiable in all three. The truncations drop relative contributions ≲ e^(−2M)
   (u_lo > u_edge only when the contact edge is more than h·sinh(12) ≈ 8e4·h inside the point).
-  Measured against brute-force 2-D quadrature (relative to |σ|): ≤ 6e-8 with 24 nodes; with the
-  default 32, ≤ 8e-11 on the cases of tests/test_adhesion.py and ≤ 2e-10 on random configurations.
-  Cost: ~0.5 ms for 128 points, jitted, on a 2-core CPU (forward; ~0.8 ms with jacfwd in R_c).
+  With the default 32 nodes the error is ~1e-10 relative to |σ| (tests/test_adhesion.py compares
+  with brute-force 2-D quadrature).
 
 Units: lengths in µm, ρ_l in µm⁻², σ_o and the returned stresses in Pa.
 """

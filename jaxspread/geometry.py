@@ -251,10 +251,10 @@ def redistribute(seg: Segment, r, z, end_theta=None, newton_steps=6):
     found by a fixed number of Newton steps on the spectral arc-length function (summed by
     Clenshaw's recurrence: no trig tables per step) and the curve's own series is evaluated
     there: the shape is unchanged to spectral accuracy and the map is smooth
-    (differentiable) in r, z and `end_theta`. Six steps: from the warm start, the largest
-    parameter change left after 4 steps is 3e-13 and after 5 at rounding, measured on caps
-    with the contact line moved by up to 4 % of the parameter range and on cold-started
-    drops. Derivatives are those of the last step alone (the earlier ones are constants
+    (differentiable) in r, z and `end_theta`. Six steps: Newton's quadratic convergence reaches
+    rounding within five from the warm start, also when the contact line has moved by a few
+    per cent of the parameter range and for cold-started drops, and the sixth is the one
+    differentiated. Derivatives are those of the last step alone (the earlier ones are constants
     to it): at the root this is the implicit-function derivative, to rounding what the
     unrolled loop gives, at a fraction of the reverse-mode cost.
     """

@@ -192,11 +192,10 @@ def protrusion_activity(activity, new_bonds, dt, t0):
     in one step or several) then has a_k = e^(−(t − t_k)/t0), to O(Δt/t0), and the applied
     activity max_k a_k = e^(−(t − t_bind)/t0) with t_bind the latest bond: σ̃_prot = σ_prot·max_k a_k
     (Eq 13). The max of continuous clocks is continuous in the bond weights, so a soft bond's time
-    moves the protrusion continuously. (DESIGN.md's single clock reset by g(ΔR_c) = 1 − e^(−ΔR_c/δ),
-    δ ≪ site spacing, re-arms the protrusion on a soft bond's first fraction of a nanometre of
-    advance, and a stalled contact line then creeps on by positive feedback; a reset by the relative
-    bond increase jumps when a bond's last 1e-16 completes. Both agree with this one for sharp
-    bonds.)
+    moves the protrusion continuously. (A single clock reset by the contact-line advance would
+    re-arm the protrusion on a soft bond's first fraction of a nanometre, and a stalled contact
+    line would creep on by positive feedback; one reset by the relative bond increase would jump
+    when a bond completes. For sharp bonds all three agree.)
 
     **Arguments:**
     - `activity`: the clocks a_k before the step (any shape, one per site).

@@ -29,12 +29,16 @@ node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decre
   spreading would advance one site per time step, i.e. depend on Δt.
 """
 
+import abc
+from typing import ClassVar
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from . import geometry as geo
+from . import laws
 
 _GRID = 256  # fine samples of the near-contact part of the curve
 _REACH = 0.25  # fraction of the θ-range (contact line → pole) searched
@@ -130,16 +134,49 @@ def step_averaged_bond(x0, x1):
     return jnp.where(close, bond_step(m) + curvature * dx * dx / 24.0, chord)
 
 
-class ContinuumContact(eqx.Module):
+class ContactRule(eqx.Module):
+    """How the contact line moves: the interface the time loop uses.
+
+    A rule owns its memory (a pytree, e.g. bond weights) and the protrusion activity of Eq 13
+    (1 for rules without that clock). `discrete` says whether ligand sits on discrete rings.
+    """
+
+    discrete: ClassVar[bool] = False
+
+    @abc.abstractmethod
+    def init(self, params, contact_radius):
+        """The memory at rest, with contact radius `contact_radius` (µm)."""
+
+    @abc.abstractmethod
+    def update(self, seg, before, after, memory, params, diag, dt):
+        """One step: (θ_c, R_c, memory, ok) for the advected free surface `after` = (r, z).
+
+        `before` is the free surface at the start of the step, `diag` its diagnostics
+        (`tension` mN/m, `cell_area` µm², ...), `dt` the step (s). θ_c is the parameter of
+        the new contact line on the advected curve, R_c ≥ the old radius, `ok` False if the
+        rule could not be applied faithfully (status `RING_WINDOW`).
+        """
+
+    def activity(self, memory):
+        """The protrusion's activity factor (Eq 13): 1 unless the rule keeps its clock."""
+        return jnp.ones(())
+
+    def bound_count(self, memory, params):
+        """The (soft) number of bound sites; 0 for rules without sites."""
+        return jnp.zeros(())
+
+    def check(self, params):
+        """Concrete checks of `params` for this rule (`ValueError` naming the range)."""
+
+
+class ContinuumContact(ContactRule):
     """Irreversible contact where the advected surface crossed the substrate (continuum models)."""
 
     def init(self, params, contact_radius):
         return ()
 
-    def update(self, seg, start, r, z, memory, params, tension, cell_area):
-        """New contact-line parameter θ_c on the advected curve (r, z), R_c, and rule memory.
-
-        `start` is the free surface (r, z) before the step (unused by this rule)."""
+    def update(self, seg, before, after, memory, params, diag, dt):
+        r, z = after
         coeffs = geo.coefficients(seg, r, z)
         theta = jnp.asarray(_near_contact_grid(seg))
         length = geo.arc_length(seg, r, z)[-1]
@@ -162,8 +199,14 @@ class ContinuumContact(eqx.Module):
         return theta_c, jnp.maximum(r_c[0], r[-1]), memory, jnp.asarray(True)
 
 
-class DiscreteContact(eqx.Module):
+class DiscreteContact(ContactRule):
     """Bonds to discrete ligand rings (Eq 12), soft with width `bond_width` (µm).
+
+    The memory is (bond weights B_k, protrusion clocks a_k): with `transient` (the paper's
+    discrete model) the protrusion decays after the latest new bond (Eq 13,
+    `laws.protrusion_activity`); without it the protrusion follows Eq 11 alone. The ring array
+    covers radii up to `max_radius` (µm) at densities up to `max_density` (µm⁻²); `check`
+    rejects densities outside (0, max_density].
 
     Only the rings in a window of radial length `window` (µm) from the current contact line are
     tested in a step (a site farther out lies higher than d_thresh under any realistic contact
@@ -176,6 +219,15 @@ class DiscreteContact(eqx.Module):
     max_density: float = eqx.field(static=True, default=25000.0)
     receptor_limited: bool = eqx.field(static=True, default=False)
     window: float = eqx.field(static=True, default=1.0)
+    transient: bool = eqx.field(static=True, default=True)
+
+    discrete: ClassVar[bool] = True
+
+    def __check_init__(self):
+        if not np.all(np.asarray(self.bond_width) > 0):
+            raise ValueError(f"bond_width must be > 0 µm, got {self.bond_width}")
+        if not (self.max_density > 0 and self.max_radius > 0 and self.window > 0):
+            raise ValueError("max_density, max_radius and window must be > 0")
 
     @property
     def n_sites(self):
@@ -185,20 +237,34 @@ class DiscreteContact(eqx.Module):
     def n_window(self):
         return min(self.n_sites, int(np.ceil(self.window * np.sqrt(self.max_density))) + 2)
 
-    def spacing(self, params):
-        from .laws import effective_site_density
-
-        rho = params.rho_l
+    def site_density(self, params):
+        """Density of the rings' sites (µm⁻²): ρ_l, or its soft minimum with the receptors."""
         if self.receptor_limited:
-            rho = effective_site_density(params.rho_l, params.receptor_density, params.receptor_sharpness)
-        return 1.0 / jnp.sqrt(rho)
+            return laws.effective_site_density(params.rho_l, params.receptor_density, params.receptor_sharpness)
+        return params.rho_l
+
+    def spacing(self, params):
+        return 1.0 / jnp.sqrt(self.site_density(params))
+
+    def check(self, params):
+        rho = np.asarray(self.site_density(params), dtype=float)
+        if np.any(~(rho > 0)) or np.any(rho > self.max_density):
+            bad = float(np.ravel(rho[~((rho > 0) & (rho <= self.max_density))])[0])
+            raise ValueError(
+                f"ligand site density {bad:g} µm⁻² is outside the discrete model's range "
+                f"(0, {self.max_density:g}] µm⁻² (rho_l; its ring array is sized for max_density)"
+            )
 
     def radii(self, params):
         return (jnp.arange(self.n_sites) + params.site_shift) * self.spacing(params)
 
     def init(self, params, contact_radius):
-        # Rings under the initial contact count as bound.
-        return (self.radii(params) <= contact_radius).astype(float)
+        # Rings under the initial contact count as bound; their clocks are just reset.
+        bonds = (self.radii(params) <= contact_radius).astype(float)
+        return bonds, bonds
+
+    def activity(self, memory):
+        return jnp.max(memory[1]) if self.transient else jnp.ones(())
 
     def contact_radius(self, bonds, radii, r_c0):
         outside = jnp.maximum(radii, r_c0)
@@ -230,9 +296,9 @@ class DiscreteContact(eqx.Module):
         height = zt - dzt * (rt - radii) / safe
         return height, fixed <= rmono[-1], rmono, coeffs
 
-    def update(self, seg, start, r, z, bonds, params, tension, cell_area):
-        from .laws import bond_threshold
-
+    def update(self, seg, before, after, memory, params, diag, dt):
+        r, z = after
+        bonds, clocks = memory
         theta = jnp.asarray(_near_contact_grid(seg))
         all_radii = self.radii(params)
         spacing = self.spacing(params)
@@ -242,15 +308,17 @@ class DiscreteContact(eqx.Module):
         radii = jax.lax.dynamic_slice(all_radii, (first,), (self.n_window,))
         old = jax.lax.dynamic_slice(bonds, (first,), (self.n_window,))
         height, reached, rmono, coeffs = self._heights(seg, r, z, radii)
-        height_start, reached_start, _, _ = self._heights(seg, *start, radii)
-        d_thresh = bond_threshold(tension, cell_area, params.kBT, params.kappa_b)
+        height_start, reached_start, _, _ = self._heights(seg, *before, radii)
+        d_thresh = laws.bond_threshold(diag["tension"], diag["cell_area"], params.kBT, params.kappa_b)
         candidate = reached & (radii > r[-1])
         # The membrane over a ring moves during the step: the new bond weight is the step's
         # time average of the soft rule, the height varying linearly from start to end.
         x1 = (d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width + 0.5
         x0 = jnp.where(reached_start, (d_thresh - height_start) / self.bond_width + 0.5, x1)
         b = jnp.where(candidate, step_averaged_bond(jnp.where(candidate, x0, 0.0), x1), 0.0)
-        bonds = jax.lax.dynamic_update_slice(bonds, jnp.maximum(old, b), (first,))
+        new_bonds = jax.lax.dynamic_update_slice(bonds, jnp.maximum(old, b), (first,))
+        clocks = laws.protrusion_activity(clocks, new_bonds - bonds, dt, params.t0) if self.transient else clocks
+        bonds = new_bonds
         inside = (b[-1] < 1e-3) | (first + self.n_window >= self.n_sites)
         r_c = self.contact_radius(bonds, all_radii, params.contact_radius0)
         r_c = jnp.maximum(r_c, r[-1])
@@ -262,7 +330,7 @@ class DiscreteContact(eqx.Module):
         drc_t, _ = geo.evaluate(seg, coeffs, jnp.reshape(tc0, (1,)), deriv=1)
         theta_c = tc0 - (rc_t[0] - r_c) / jnp.where(jnp.abs(drc_t[0]) > 1e-12, drc_t[0], 1.0)
         theta_c = jnp.where(r_c > r[-1] + 1e-12, jnp.maximum(theta_c, 0.0), 0.0)
-        return theta_c, r_c, bonds, inside
+        return theta_c, r_c, (bonds, clocks), inside
 
-    def bound_count(self, bonds, params):
-        return jnp.sum(bonds * (self.radii(params) > 0))
+    def bound_count(self, memory, params):
+        return jnp.sum(memory[0] * (self.radii(params) > 0))

@@ -1,31 +1,28 @@
-"""The time loop: `simulate(params, model, t_save)` → `Trajectory` (DESIGN.md §2–3).
+"""The time loop of one cell: `Stepper` (one step, pure) and `make_simulator` (a `lax.scan`).
 
 One step (pure, fixed array shapes):
 1. geometry of the free surface (curvatures, normals, arc length, areas);
-2. laws: tension τ(A_cell) (Eq 1), protrusion strength (Eq 11, latched A_c,trans, Eq 13 decay);
-3. traction on the free surface: cortex (Eq 7) + protrusion (Eq 8) + adhesion (Eq 6) (Eq 4);
+2. laws: tension τ(A_cell) (Eq 1), protrusion amplitude (Eq 11 with the latched A_c,trans, times
+   the contact rule's Eq 13 activity);
+3. traction on the free surface: the model's stresses, e.g. cortex (Eq 7) + protrusion (Eq 8) +
+   adhesion (Eq 6) (Eq 4);
 4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity, by the
-   `Config.step` strategy (`stepping`: linearly implicit by default, the traction linearized
-   about the current shape);
+   `Config.step` strategy (`stepping`: linearly implicit by default);
 5. advection of the free-surface nodes by that velocity (Eq 20);
-6. contact rule (continuum crossing or discrete bonds) → new contact line, re-anchoring and
-   redistribution of the nodes along the advected curve;
+6. the model's contact rule → new contact line, re-anchoring and redistribution of the nodes;
 7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
 
-Time steps are adaptive and fit a fixed-length `lax.scan`: each step takes Δt = min(the step
-strategy's limit (a Courant number on the local node spacing; for `Explicit` also the capillary
-stability limit), Δt_max, t_end − t), computed from the state and excluded from differentiation
-(the time grid carries no gradient). The steps do not depend on the save times (only the last one lands on the final save
-time t_end): the trajectory is the same whatever times one asks for, and its value at a save
-time is the shape linearly interpolated between the two steps around it (first order, like the
-Euler step), and areas, volume and tension are those of that shape. A step that fails (non-finite values, an
-invalid contour) is rejected and retried at a quarter of its size, up to four times in a row; once
-t_end is reached (or a step fails for good) the remaining steps of the scan are no-ops (`lax.cond`). The scan length `max_steps`
-is a budget: if it runs out before the end, the trajectory says so in its status. The step is
-wrapped in `jax.checkpoint`, so reverse mode stores only the small state per step.
+Time steps are adaptive: Δt = min(the step strategy's limit (a Courant number on the local node
+spacing; for `Explicit` also the capillary limit), Δt_max, the contact-advance limit,
+t_end − t), computed from the state and excluded from differentiation (the time grid carries no
+gradient). The steps do not depend on the save times (only the last one lands on t_end): the
+value at a save time is the shape linearly interpolated between the two steps around it, and
+areas, volume and tension are those of that shape. A step that fails (non-finite values, an
+invalid contour) is rejected and retried at a quarter of its size, up to four times in a row;
+once t_end is reached (or a step fails for good) further steps are no-ops (`lax.cond`).
 """
 
-import dataclasses
+import enum
 import functools
 
 import equinox as eqx
@@ -36,24 +33,56 @@ import numpy as np
 from . import geometry as geo
 from . import laws
 from . import stresses
-from .adhesion import adhesion_stress
-from .params import Params, validate
+from .models import Frozen
 from .stepping import Explicit, SemiImplicit
 from .stokes import SubstrateBoundary
 
-STATUS_MESSAGES = {
-    0: "ok",
-    1: "non-finite values in a step",
-    2: "invalid contour (node left the half-plane or crossed far below the substrate)",
-    3: "step budget (max_steps) exhausted before the last save time",
-    4: "bonds reached the edge of the discrete contact rule's ring window (raise DiscreteContact.window)",
+
+class Status(enum.IntEnum):
+    """How a run ended (`Trajectory.status`); `Status(code).message` explains it."""
+
+    OK = 0
+    NONFINITE = 1
+    INVALID_CONTOUR = 2
+    MAX_STEPS = 3
+    RING_WINDOW = 4
+    INTERRUPTED = 5
+
+    @property
+    def message(self):
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Status.OK: "ok",
+    Status.NONFINITE: "non-finite values in a step, even at 1/256 of its size",
+    Status.INVALID_CONTOUR: "invalid contour (a node left the half-plane or sank below the substrate), "
+                            "even at 1/256 of the step",
+    Status.MAX_STEPS: "the step budget ran out before the last save time (Config.max_steps)",
+    Status.RING_WINDOW: "bonds reached the edge of the discrete contact rule's ring window "
+                        "(DiscreteContact.window)",
+    Status.INTERRUPTED: "interrupted",
 }
+
+# Bounds that keep a run within reach: the dense boundary-integral system grows as (elements)²,
+# and the step count as t_end/Δt_max.
+MAX_ELEMENTS = 128
+MAX_RUN_STEPS = 1_000_000
+
+
+def require_float64():
+    """A `RuntimeError` unless float64 is enabled (the simulator is validated in float64 only)."""
+    if not jax.config.jax_enable_x64:
+        raise RuntimeError(
+            "jaxspread needs float64: call jax.config.update('jax_enable_x64', True) at the start "
+            "of your program (before creating arrays)"
+        )
 
 
 class Config(eqx.Module):
     """Numerical settings (static).
 
-    - `n_free`, `n_disk`: elements on the free surface and on the contact disk.
+    - `n_free`, `n_disk`: elements on the free surface and on the contact disk (≤ 128 each).
     - `stretch`: node grading toward the contact line (`spectral.AxisBasis`; 0: Chebyshev).
     - `step`: the time-step strategy (`stepping.SemiImplicit()`, or `stepping.Explicit()` for
       comparison); it owns its Courant number.
@@ -61,13 +90,14 @@ class Config(eqx.Module):
     - `contact_advance`: largest advance of the contact radius in one step, relative to it (at
       the previous step's rate): the tension and protrusion laws are evaluated at the start of a
       step, and the early, fast relative growth of a small contact is where that lag errs most.
-    - `max_steps`: length of the scan (step budget); None sizes it from the last save time
-      (`step_budget`), and `simulate` retries once with twice the budget if it runs out.
-    - `progress`: print the simulated time every `progress` steps (0: silent).
+    - `max_steps`: the step budget. A traced simulator (`make_simulator`) is a `lax.scan` of
+      this length; None sizes it from the last save time (`step_budget`). `simulate` runs in
+      chunks until the end and stops at `max_steps` (None: 8 × `step_budget`).
+    - `progress`: `simulate` prints the simulated time about every `progress` steps (0: silent).
     - `checkpoint`: rematerialize each step in reverse mode (`jax.checkpoint`): reverse-mode
       memory then holds one small state per step instead of every intermediate of every step.
 
-    The defaults are chosen by `benchmarks/trajectory_convergence.py` (README, "Convergence").
+    The defaults are chosen by `benchmarks/trajectory_convergence.py` (docs/validation.md).
     """
 
     n_free: int = eqx.field(static=True, default=24)
@@ -80,16 +110,34 @@ class Config(eqx.Module):
     progress: int = eqx.field(static=True, default=0)
     checkpoint: bool = eqx.field(static=True, default=True)
 
+    def __check_init__(self):
+        for name, lower in (("n_free", 4), ("n_disk", 2)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, np.integer)) and lower <= value <= MAX_ELEMENTS):
+                raise ValueError(f"Config.{name} = {value!r}: choose an integer from {lower} to {MAX_ELEMENTS}")
+        if not (np.isfinite(self.dt_max) and self.dt_max > 0):
+            raise ValueError(f"Config.dt_max = {self.dt_max!r} s must be finite and > 0")
+        if not (np.isfinite(self.contact_advance) and self.contact_advance > 0):
+            raise ValueError(f"Config.contact_advance = {self.contact_advance!r} must be finite and > 0")
+        if self.max_steps is not None and not (isinstance(self.max_steps, (int, np.integer))
+                                               and 1 <= self.max_steps <= MAX_RUN_STEPS):
+            raise ValueError(f"Config.max_steps = {self.max_steps!r}: None or an integer from 1 to {MAX_RUN_STEPS}")
+        if not (isinstance(self.progress, (int, np.integer)) and self.progress >= 0):
+            raise ValueError(f"Config.progress = {self.progress!r} must be an integer ≥ 0")
+
     def budget(self, t_end):
         """The scan length for a run to `t_end` (s): `max_steps`, or `step_budget` if None."""
         if self.max_steps is not None:
             return int(self.max_steps)
         return step_budget(self, t_end)
 
+    def doubled(self, t_end):
+        """This configuration with twice the budget for `t_end`: the one retry of a traced run."""
+        return eqx.tree_at(lambda c: c.max_steps, self, 2 * self.budget(t_end), is_leaf=lambda x: x is None)
+
 
 # Steps a run needs beyond t_end/Δt_max, per unit of 1/Courant (fast early spreading), at 24
-# free-surface elements; the Courant-limited steps grow in proportion to the element count
-# (measured: 198 at 12 elements, 440 at 24, discrete model, 190–200 s, Courant 0.15).
+# free-surface elements; the Courant-limited steps grow in proportion to the element count.
 _COURANT_STEPS = 60.0
 _COURANT_ELEMENTS = 24
 _DEFAULT_T_END = 600.0  # budget of a simulator built without a known end time
@@ -99,10 +147,8 @@ def step_budget(config, t_end):
     """Scan length for a run to `t_end` (s): t_end/Δt_max plus the Courant-limited steps, × 1.25.
 
     The Courant-limited steps (the fast early spreading) are 60/Courant at 24 free-surface
-    elements, in proportion to `n_free`.
-
-    Under `vmap` and in reverse mode every step of the scan is paid for, so the budget is sized
-    to need rather than generously; `simulate` and `simulate_batch` retry once with twice it.
+    elements, in proportion to `n_free`. Under `vmap` and in reverse mode every step of the
+    scan is paid for, so the budget is sized to need rather than generously.
     """
     courant = getattr(config.step, "courant", 0.1)
     need = float(t_end) / config.dt_max + _COURANT_STEPS / courant * config.n_free / _COURANT_ELEMENTS
@@ -117,9 +163,8 @@ class State(eqx.Module):
     t: jax.Array
     r: jax.Array  # free-surface nodes, pole first, contact line last (µm)
     z: jax.Array
-    memory: object  # contact-rule memory (bond weights of the discrete sites)
-    area_trans: jax.Array  # latched A_c,trans (µm²)
-    activity: jax.Array  # protrusion clocks of Eq 13, one per bond site (transient models)
+    memory: object  # the contact rule's memory (bonds and protrusion clocks of the discrete sites)
+    area_trans: jax.Array  # latched A_c,trans (µm², Eq 11)
     status: jax.Array
     fail_time: jax.Array
     steps: jax.Array
@@ -135,12 +180,17 @@ _MIN_FRACTION = 4.0**-4
 class Trajectory(eqx.Module):
     """A spreading trajectory at the save times (interface units: µm, s, Pa, mN/m).
 
-    `protrusion` is the applied protrusion stress amplitude at the leading edge (Pa);
-    `bound_sites` the (soft) number of bound rings (discrete model; 0 otherwise);
-    `r`, `z` the free-surface shapes (pole first); `status` 0 if the run reached every save
-    time (see `message`), with `fail_time` the time it stopped otherwise; `steps` the number of
-    time steps taken (rejected and retried ones included); `volume_correction` the largest
-    relative volume correction in one step.
+    **Fields** (a batched run adds a leading batch axis to each):
+    - `t` (s): the save times; NaN for those the run did not reach (failed or interrupted),
+      and so are all fields there.
+    - `contact_area` (µm²), `contact_radius` (µm), `cell_area` A_cell (µm², the contact disk
+      included), `volume` (µm³), `tension` τ (mN/m, Eq 1).
+    - `protrusion`: the applied protrusion stress at the leading edge (Pa, Eqs 11, 13).
+    - `bound_sites`: the (soft) number of bound rings (discrete models; 0 otherwise).
+    - `r`, `z` (µm): the free-surface nodes at each save time, pole first.
+    - `status`: a `Status` code (0: reached every save time), `fail_time` (s) where it stopped
+      otherwise; `steps`: time steps taken (rejected and retried ones included);
+      `volume_correction`: the largest relative volume correction of one step.
     """
 
     t: jax.Array
@@ -159,11 +209,15 @@ class Trajectory(eqx.Module):
     volume_correction: jax.Array
 
     def message(self):
-        """Human-readable status (concrete trajectories only)."""
-        code = int(np.max(np.asarray(self.status)))
-        text = STATUS_MESSAGES.get(code, f"status {code}")
+        """The status in words, with the time of failure (concrete trajectories; worst member)."""
+        codes = np.atleast_1d(np.asarray(self.status))
+        code = int(np.max(codes))
+        text = Status(code).message
         if code:
-            text += f" (at t = {float(np.min(np.asarray(self.fail_time))):.3f} s)"
+            failed = codes == code
+            text += f" (at t = {float(np.min(np.atleast_1d(np.asarray(self.fail_time))[failed])):.3f} s)"
+            if codes.size > 1:
+                text += f" in {int(failed.sum())} of {codes.size} runs"
         return text
 
 
@@ -192,7 +246,7 @@ def _diagnostics(seg, r, z, params):
     """Areas (µm²), volume (µm³), area ratio and tension (mN/m) of a free surface."""
     r_c = r[-1]
     free_area = geo.surface_area(seg, r, z)
-    cell_area = free_area + jnp.pi * r_c**2  # A_cell includes the contact disk (MODEL.md)
+    cell_area = free_area + jnp.pi * r_c**2  # A_cell includes the contact disk (docs/model.md)
     ratio = cell_area / (jnp.pi * params.d0**2)
     return {
         "contact_area": jnp.pi * r_c**2,
@@ -204,78 +258,51 @@ def _diagnostics(seg, r, z, params):
     }
 
 
-def _tractions(model, seg, params, tension, amplitude, contact_radius):
-    """The free-surface traction of Eq 4 as (spectral, local) functions of the nodes (Pa).
+class Stepper:
+    """The time loop of one model version and configuration, as pure functions of one cell.
 
-    `spectral`: cortex (Eq 7) + protrusion (Eq 8), which depend on the whole curve; `local`:
-    continuum adhesion (Eq 6) at each node, or None. τ, the protrusion amplitude and the contact
-    radius are held fixed (their values at the start of the step).
+    `start(params)` → (state, first record); `body(state, params, t_end)` → (state, record):
+    one step, or a no-op once t_end is reached or the run failed (`lax.cond`); `trajectory`
+    turns the records into a `Trajectory` at the save times.
     """
 
-    def spectral(r, z):
-        km, ka = geo.curvatures(seg, r, z)
-        nr, nz = geo.node_normals(seg, r, z)
-        fr, fz = stresses.cortex_stress(tension, km, ka, nr, nz)
-        if model.protrusion:
-            s = geo.arc_length(seg, r, z)
-            pr, pz = stresses.protrusion_stress(amplitude, s, s[-1], params.s0, nr, nz)
-            fr, fz = fr + pr, fz + pz
-        return fr, fz
+    def __init__(self, model, config):
+        self.model, self.config = model, config
+        self.boundary = _boundary(config.n_free, config.n_disk, config.stretch)
+        self.seg = self.boundary.segments[0]
 
-    def local(r, z):
-        return adhesion_stress(r, z, contact_radius, params.rho_l, params.sigma_o, params.D0)
-
-    return spectral, (local if model.adhesion else None)
-
-
-def _amplitude(model, params, diag, area_trans, activity):
-    """Applied protrusion amplitude σ_prot,max·P (Eq 11), × activity if transient (Eq 13)."""
-    if not model.protrusion:
-        return jnp.zeros(())
-    fraction = laws.protrusion_fraction(
-        diag["ratio"], diag["contact_area"], area_trans, lower_reference_area=params.A_trans_ref,
-        saturation_area=params.A_trans_dA,
-    )
-    amp = params.sigma_prot_max * fraction
-    return amp * jnp.max(activity) if model.transient else amp
-
-
-def make_simulator(model, config=Config(), t_end=None):
-    """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
-
-    `t_save` must be sorted, with t_save[0] ≥ 0; shapes are saved at each of them. `t_end` (s),
-    the last save time the simulator will be asked for, sizes the step budget when
-    `config.max_steps` is None (default: a budget for 600 s).
-    """
-    max_steps = config.budget(_DEFAULT_T_END if t_end is None else t_end)
-    boundary = _boundary(config.n_free, config.n_disk, config.stretch)
-    seg = boundary.segments[0]
-
-    def init(params, r, z):
-        memory = model.contact.init(params, r[-1])
-        diag = _diagnostics(seg, r, z, params)
+    def start(self, params):
+        r, z = resting_cell(self.seg, params)
+        memory = self.model.contact.init(params, r[-1])
+        diag = _diagnostics(self.seg, r, z, params)
         zero = jnp.zeros(())
-        # Protrusion clocks (Eq 13): one per bond site, the initially bound ones just reset.
-        activity = jnp.asarray(memory, float) if model.transient else jnp.ones(())
-        return State(zero, r, z, memory, diag["contact_area"], activity, jnp.zeros((), int), zero,
-                     jnp.zeros((), int), jnp.ones(()), zero)
+        state = State(zero, r, z, memory, diag["contact_area"], jnp.zeros((), int), zero, jnp.zeros((), int),
+                      jnp.ones(()), zero)
+        amplitude = self.model.amplitude(params, diag["ratio"], diag["contact_area"], state.area_trans, memory)
+        return state, self._record(state, params, amplitude, zero)
 
-    def advance(state, params, t_end):
+    def _record(self, state, params, amplitude, correction):
+        return {"t": state.t, "r": state.r, "z": state.z, "protrusion": amplitude,
+                "bound_sites": self.model.contact.bound_count(state.memory, params), "correction": correction}
+
+    def advance(self, state, params, t_end):
+        """One step of the time loop (see the module docstring); a failed step is retried smaller."""
+        model, config, seg = self.model, self.config, self.seg
         r, z = state.r, state.z
         diag = _diagnostics(seg, r, z, params)
-        amplitude = _amplitude(model, params, diag, state.area_trans, state.activity)
-        spectral, local = _tractions(model, seg, params, diag["tension"], amplitude, r[-1])
+        amplitude = model.amplitude(params, diag["ratio"], diag["contact_area"], state.area_trans, state.memory)
+        spectral, local = model.tractions(seg, params, Frozen(diag["tension"], amplitude, r[-1]))
         tau = stresses.MN_PER_M_PER_UM_IN_PA * diag["tension"]
         # The laws (Eqs 1, 11) are evaluated at the start of the step: the contact radius may
         # advance by at most `contact_advance` of itself per step (at the last step's rate).
         dt_contact = config.contact_advance * r[-1] / jnp.maximum(state.advance_rate, 1e-300)
         dt_limit = jax.lax.stop_gradient(jnp.minimum(jnp.minimum(config.dt_max, dt_contact), t_end - state.t))
-        dt, (ur, uz) = config.step.velocity(boundary, r, z, spectral, local, params.mu, tau, dt_limit,
+        dt, (ur, uz) = config.step.velocity(self.boundary, r, z, spectral, local, params.mu, tau, dt_limit,
                                             state.fraction)
 
         r1 = (r + dt * ur).at[0].set(0.0)
         z1 = (z + dt * uz).at[-1].set(0.0)
-        theta_c, r_c, memory, rule_ok = model.contact.update(seg, (r, z), r1, z1, state.memory, params, diag["tension"], diag["cell_area"])
+        theta_c, r_c, memory, rule_ok = model.contact.update(seg, (r, z), (r1, z1), state.memory, params, diag, dt)
         r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
         r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)
 
@@ -291,73 +318,96 @@ def make_simulator(model, config=Config(), t_end=None):
         area_trans = laws.latch_transition_area(
             state.area_trans, new["contact_area"], 0.5 * (diag["ratio"] + new["ratio"]), diag["contact_area"]
         )
-        activity = state.activity
-        if model.transient:
-            activity = laws.protrusion_activity(activity, memory - state.memory, dt, params.t0)
-
         t = state.t + dt
         finite = jnp.all(jnp.isfinite(r3)) & jnp.all(jnp.isfinite(z3)) & jnp.isfinite(dt)
         valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
-        status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, 0, 4), 2), 1)
-        ok = status == 0
-        retry = ((status == 1) | (status == 2)) & (state.fraction > _MIN_FRACTION)
+        status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, Status.OK, Status.RING_WINDOW),
+                                             Status.INVALID_CONTOUR), Status.NONFINITE)
+        ok = status == Status.OK
+        retry = ((status == Status.NONFINITE) | (status == Status.INVALID_CONTOUR)) & (state.fraction > _MIN_FRACTION)
         rate = jax.lax.stop_gradient((r3[-1] - r[-1]) / jnp.where(dt > 0, dt, 1.0))
-        new_state = State(t, r3, z3, memory, area_trans, activity, jnp.zeros((), int), t, state.steps + 1,
+        new_state = State(t, r3, z3, memory, area_trans, jnp.zeros((), int), t, state.steps + 1,
                           jnp.minimum(2.0 * state.fraction, 1.0), rate)
         failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time, s_.steps, s_.fraction), state,
                              (jnp.where(retry, 0, status), state.t, state.steps + 1, 0.25 * state.fraction))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)
-        return out, {"amplitude": amplitude, "correction": jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)}
+        correction = jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)
+        return out, self._record(out, params, amplitude, correction)
 
-    def record(state, params, extra):
-        bound = model.contact.bound_count(state.memory, params) if hasattr(model.contact, "bound_count") else jnp.zeros(())
-        return {"t": state.t, "r": state.r, "z": state.z, "protrusion": extra["amplitude"], "bound_sites": bound,
-                "correction": extra["correction"]}
+    def active(self, state, t_end):
+        return (state.status == Status.OK) & (state.t < t_end)
+
+    def body(self, state, params, t_end):
+        def idle(s_):
+            return s_, self._record(s_, params, jnp.zeros(()), jnp.zeros(()))
+
+        return jax.lax.cond(self.active(state, t_end), lambda s_: self.advance(s_, params, t_end), idle, state)
+
+    def scan(self, state, params, t_end, length):
+        """`length` steps (`lax.scan`, each step rematerialized in reverse mode if configured)."""
+
+        def step(state, _):
+            return self.body(state, params, t_end)
+
+        return jax.lax.scan(jax.checkpoint(step) if self.config.checkpoint else step, state, None, length=length)
+
+    def trajectory(self, params, picked, reached, final, correction, t_save):
+        """The `Trajectory` from the records interpolated at the save times (`interpolate`)."""
+        status = jnp.where((final.status == Status.OK) & ~reached[-1], Status.MAX_STEPS, final.status)
+        fail_time = jnp.where(status == Status.MAX_STEPS, final.t, final.fail_time)
+        # Save times never reached (failed or exhausted run) hold NaN.
+        picked = {k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v, jnp.nan)
+                  for k, v in picked.items()}
+        diag = jax.vmap(lambda r, z: _diagnostics(self.seg, r, z, params))(picked["r"], picked["z"])
+        return Trajectory(
+            jnp.where(reached, t_save, jnp.nan), diag["contact_area"], picked["r"][:, -1], diag["cell_area"],
+            diag["volume"], diag["tension"], picked["protrusion"], picked["bound_sites"], picked["r"], picked["z"],
+            status, fail_time, final.steps, correction,
+        )
+
+
+def batch_axes(params):
+    """`vmap` axes of a `Params`: 0 for fields holding a 1-D array (batch members), None for scalars."""
+    return jax.tree_util.tree_map(lambda v: 0 if jnp.ndim(v) == 1 else None, params)
+
+
+def make_simulator(model, config=Config(), t_end=None):
+    """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
+
+    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
+    needs more reports `Status.MAX_STEPS` (rerun with `config.doubled(t_end)`). `t_save` must be
+    sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
+    batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n.
+    For concrete runs prefer `simulate`, which validates, runs to the end and can be interrupted.
+    """
+    from .models import as_model
+
+    require_float64()
+    model = as_model(model)
+    max_steps = config.budget(_DEFAULT_T_END if t_end is None else t_end)
+    if max_steps > MAX_RUN_STEPS:
+        raise ValueError(f"a run to t_end = {t_end:g} s needs about {max_steps} steps; at most {MAX_RUN_STEPS} "
+                         "(shorten t_end or raise Config.dt_max)")
+    stepper = Stepper(model, config)
+
+    def one(params, t_save):
+        t_save = jnp.asarray(t_save, dtype=float)
+        state, first = stepper.start(params)
+        final, ys = stepper.scan(state, params, t_save[-1], max_steps)
+        ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
+        picked, reached = interpolate(ys, t_save)
+        return stepper.trajectory(params, picked, reached, final, jnp.max(ys["correction"]), t_save)
 
     def run(params, t_save):
-        t_save = jnp.asarray(t_save, dtype=float)
-        t_end = t_save[-1]
-        r0, z0 = resting_cell(seg, params)
-        state = init(params, r0, z0)
-        diag0 = _diagnostics(seg, r0, z0, params)
-        amp0 = _amplitude(model, params, diag0, state.area_trans, state.activity)
-        first = record(state, params, {"amplitude": amp0, "correction": jnp.zeros(())})
-
-        def body(state, _):
-            active = (state.status == 0) & (state.t < t_end)
-            state, extra = jax.lax.cond(
-                active,
-                lambda s_: advance(s_, params, t_end),
-                lambda s_: (s_, {"amplitude": jnp.zeros(()), "correction": jnp.zeros(())}),
-                state,
-            )
-            if config.progress:
-                # The filter runs in Python: under vmap a `lax.cond` here would fire every step.
-                jax.debug.callback(
-                    functools.partial(_print_progress, config.progress),
-                    state.t, jnp.pi * state.r[-1] ** 2, state.steps, active,
-                )
-            return state, record(state, params, extra)
-
-        step = jax.checkpoint(body) if config.checkpoint else body
-        final, ys = jax.lax.scan(step, state, None, length=max_steps)
-        ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
-        pick, reached = _interpolate(ys, t_save)
-        status = jnp.where((final.status == 0) & ~reached[-1], 3, final.status)
-        fail_time = jnp.where(status == 3, final.t, final.fail_time)
-        # Save times never reached (failed or exhausted run) hold NaN.
-        pick = {k: jnp.where(jnp.reshape(reached, (-1,) + (1,) * (v.ndim - 1)), v, jnp.nan) for k, v in pick.items()}
-        diag = jax.vmap(lambda r, z: _diagnostics(seg, r, z, params))(pick["r"], pick["z"])
-        return Trajectory(
-            jnp.where(reached, t_save, jnp.nan), diag["contact_area"], pick["r"][:, -1], diag["cell_area"], diag["volume"],
-            diag["tension"], pick["protrusion"], pick["bound_sites"], pick["r"], pick["z"],
-            status, fail_time, final.steps, jnp.max(ys["correction"]),
-        )
+        axes = batch_axes(params)
+        if all(a is None for a in jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)):
+            return one(params, t_save)
+        return jax.vmap(one, in_axes=(axes, None))(params, t_save)
 
     return run
 
 
-def _interpolate(ys, t_save):
+def interpolate(ys, t_save, reached_before=None):
     """The recorded step states `ys` (times ys["t"], non-decreasing) linearly interpolated at `t_save`.
 
     Returns ({field: values at t_save}, reached): `reached[k]` says whether the steps got to t_save[k].
@@ -376,51 +426,3 @@ def _interpolate(ys, t_save):
         return (1.0 - wv) * v[j] + wv * v[j + 1]
 
     return {k: at(v) for k, v in ys.items() if k not in ("t", "correction")}, reached
-
-
-def _print_progress(every, t, area, steps, active):
-    t, area, steps, active = (np.atleast_1d(np.asarray(x)) for x in (t, area, steps, active))
-    show = active & (steps % every == 0)
-    if np.any(show):
-        i = np.flatnonzero(show)
-        text = "  ".join(f"t = {t[k]:8.2f} s  A_c = {area[k]:8.2f} µm²" for k in i[:4])
-        more = f"  (+{i.size - 4} more)" if i.size > 4 else ""
-        print(f"  step {int(steps[i[0]]):6d}: {text}{more}", flush=True)
-
-
-@eqx.filter_jit
-def _run(params, model, t_save, config, t_end):
-    return make_simulator(model, config, t_end)(params, t_save)
-
-
-def simulate(params: Params, model, t_save, config: Config = Config()):
-    """Simulate one spreading trajectory and return it at the times `t_save` (s).
-
-    **Arguments:** `params` (`Params`, interface units µm, s, Pa, mN/m); `model` (`models.Model`);
-    `t_save`: strictly increasing save times ≥ 0 (s); `config`: numerical settings (`Config`).
-
-    Validates the parameters and save times first (clear errors before compiling), then runs
-    the jit-compiled `lax.scan` (compiled once per model, configuration and step budget). With
-    `config.max_steps` None the budget is sized from the last save time, and a run that exhausts
-    it is repeated once with twice the budget. For batches, see `simulate_batch`.
-
-    **Returns:** a `Trajectory` (see its docstring for every field and unit).
-    """
-    validate(params)
-    t_save = jnp.asarray(check_save_times(t_save))
-    t_end = float(t_save[-1])
-    traj = _run(params, model, t_save, config, t_end)
-    if config.max_steps is None and int(traj.status) == 3:
-        retry = dataclasses.replace(config, max_steps=2 * config.budget(t_end))
-        traj = _run(params, model, t_save, retry, t_end)
-    return traj
-
-
-def check_save_times(t_save):
-    """`t_save` as a float array, or a `ValueError` saying what is wrong with it."""
-    t_save = np.asarray(t_save, dtype=float)
-    if t_save.ndim != 1 or t_save.size == 0 or not np.all(np.isfinite(t_save)):
-        raise ValueError("t_save must be a non-empty 1-D array of finite times (s)")
-    if t_save[0] < 0 or np.any(np.diff(t_save) <= 0):
-        raise ValueError("t_save must be non-negative and strictly increasing")
-    return t_save

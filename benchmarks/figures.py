@@ -10,15 +10,14 @@
   densities of 3B, 200 s, with the protrusion-only curve of 5B dashed.
 - `fig7b_discrete.png`: protrusive zipper with discrete adhesion sites, ρ_l = 30, 100, 1000,
   10⁴ µm⁻², each the mean of 4 lateral shifts of the ligand rings (site_shift = k/4), 200 s.
-Also `figures.json`: per figure the runs' status, steps, final areas, compile and run times.
+Also `figures.json`: per figure the runs' status, steps, final areas and wall time.
 
 Batching: each figure is one model and one compile; its members (densities, s0 values, shifts)
 are a batch of `Params` whose batched fields are arrays.
-- `--batch vmap`: one `jax.vmap` over the batch. A vmapped `lax.scan` pays for every step of its
-  budget for every member (the simulator's per-step `lax.cond` becomes a select), so the budget
-  is a tight estimate from measured step counts, doubled once if it runs out.
-- `--batch loop`: the same jitted simulator called once per member (one compile; the
-  parameters are traced arguments), each member paying only for its own steps.
+- `--batch vmap`: one `jaxspread.simulate` of the whole batch (one `vmap`): every member pays
+  for the steps of the slowest (a finished member's step becomes a select).
+- `--batch loop`: `jaxspread.simulate` once per member (one compile; the parameters are traced
+  arguments), each member paying only for its own steps.
 - `--batch auto` (default): loop on a CPU backend, vmap otherwise. On a CPU a vmap costs the same
   per member-step as single runs (measured: 11–14 ms either way on 2 cores), so it can only lose:
   ~3× for Fig 3B, whose members' step counts differ ~25× (the Brownian zipper at 10⁴ µm⁻² needs
@@ -39,13 +38,15 @@ Usage::
 import argparse
 import json
 import math
-import pathlib
 import sys
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from jaxspread import plotting
+from jaxspread.output import OutputError, prepare_out_dir, write_json
 
 DENSITIES_CONTINUUM = (100.0, 300.0, 1000.0, 3000.0, 10000.0)
 DENSITIES_DISCRETE = (30.0, 100.0, 1000.0, 10000.0)
@@ -56,8 +57,8 @@ SHAPE_TIME = 120.0
 FIGURES = ("3B", "5B", "5D", "6A", "7B")
 
 # Steps taken at the default Config (measured on this project's 2-core CPU, jax 0.10.1): the
-# worst member of each full figure's batch per simulated second, used for tight vmap budgets
-# and for the full-run estimate. Brownian 400 s: 1165 (100 µm⁻²), 11983 (3000), 29869 (10⁴);
+# worst member of each full figure's batch per simulated second, used for the progress interval
+# and the full-run estimate. Brownian 400 s: 1165 (100 µm⁻²), 11983 (3000), 29869 (10⁴);
 # protrusive 200 s: 2538–2615; protrusive-adhesion 200 s at 10⁴: 5144; discrete 200 s: 2051 (30)
 # to 2833 (10⁴). Each save time adds a step boundary (+ n_save).
 WORST_STEPS_PER_SECOND = {
@@ -82,45 +83,33 @@ def _save_times(t_end, spacing):
     return np.linspace(0.0, t_end, n)
 
 
-def _budget(model_name, t_end, n_save, batched):
-    rate = WORST_STEPS_PER_SECOND[model_name]
-    expected = rate * t_end + n_save
-    if batched:
-        return int(math.ceil(1.15 * expected)) + 20
-    return int(math.ceil(2.0 * expected)) + 200  # a loop member pays only for its own steps
+def _worst_steps(model_name, t_end, n_save):
+    """Steps of a figure's slowest member (a vmapped batch runs until its last member is done)."""
+    return WORST_STEPS_PER_SECOND[model_name] * t_end + n_save
 
 
 def run_members(model, params, fields, t_save, mode, label, sizes=None):
     """Simulate a batch of Params (fields in `fields` are 1-D arrays) as one vmap or a loop.
 
-    `sizes`: optional `Config` fields (e.g. n_free, n_disk) besides the step budget.
+    `sizes`: optional `Config` fields (e.g. n_free, n_disk).
 
-    **Returns:** (stacked trajectory of numpy arrays, info dict).
+    **Returns:** (stacked trajectory of numpy arrays, unreached save times NaN; info dict).
     """
     import equinox as eqx
 
     import jaxspread
-    from jaxspread.cli import run_batch
 
-    jaxspread.validate(params)
     size = int(np.size(getattr(params, fields[0])))
     n_save = len(t_save)
-    batched = mode == "vmap"
-    max_steps = _budget(model.name, float(t_save[-1]), n_save, batched)
-    rate = WORST_STEPS_PER_SECOND[model.name]
-    expected = rate * float(t_save[-1]) + n_save
-    progress = max(1, int(round(expected / 10)))
-    config = jaxspread.Config(max_steps=max_steps, progress=progress, **(sizes or {}))
+    progress = max(1, int(round(_worst_steps(model.name, float(t_save[-1]), n_save) / 10)))
+    config = jaxspread.Config(progress=progress, **(sizes or {}))
     _log(f"[{label}] {model.name}: {size} members, 0–{t_save[-1]:g} s, {n_save} saves, "
-         f"--batch {mode}, max_steps = {max_steps}; compiling…")
-    if batched:
-        traj, compile_s, run_s, config = run_batch(params, model, t_save, config, tuple(fields),
-                                                   retries=1, log=_log)
-        member_steps = size * config.max_steps
+         f"--batch {mode}; compiling…")
+    t0 = time.perf_counter()
+    if mode == "vmap":
+        traj = jaxspread.simulate(params, model, t_save, config)
     else:
-        run = jax.jit(jaxspread.make_simulator(model, config))
-        ts = jnp.asarray(t_save)
-        results, compile_s, run_s = [], 0.0, 0.0
+        results = []
         for i in range(size):
             member = eqx.tree_at(
                 lambda p: tuple(getattr(p, f) for f in fields), params,
@@ -128,51 +117,25 @@ def run_members(model, params, fields, t_save, mode, label, sizes=None):
             )
             desc = ", ".join(f"{f} = {float(np.asarray(getattr(params, f))[i]):g}" for f in fields)
             _log(f"  member {i + 1}/{size}: {desc}")
-            t0 = time.perf_counter()
-            if i == 0:
-                compiled = run.lower(member, ts).compile()
-                compile_s = time.perf_counter() - t0
-                t0 = time.perf_counter()
-            tr = jax.block_until_ready(compiled(member, ts))
-            run_s += time.perf_counter() - t0
-            results.append(jax.tree_util.tree_map(np.asarray, tr))
+            results.append(jaxspread.simulate(member, model, t_save, config))
         traj = jax.tree_util.tree_map(lambda *a: np.stack(a), *results)
-        member_steps = int(np.sum(traj.steps))
+    wall = time.perf_counter() - t0
+    steps = np.asarray(traj.steps)
+    member_steps = size * int(steps.max()) if mode == "vmap" else int(steps.sum())
     status = np.asarray(traj.status)
     info = {
         "model": model.name,
         "members": size,
         "batch": mode,
-        "max_steps": config.max_steps,
-        "steps": np.asarray(traj.steps).tolist(),
+        "steps": steps.tolist(),
         "status": status.tolist(),
-        "compile_s": round(compile_s, 2),
-        "run_s": round(run_s, 2),
-        "ms_per_member_step": round(1e3 * run_s / max(member_steps, 1), 3),
+        "wall_s": round(wall, 2),
+        "ms_per_member_step": round(1e3 * wall / max(member_steps, 1), 3),
     }
     bad = [i for i, s in enumerate(status) if s]
-    msg = "ok" if not bad else f"{len(bad)} member(s) stopped early (status {status[bad].tolist()})"
-    _log(f"[{label}] done: steps {info['steps']}, {compile_s:.1f} s compile + {run_s:.1f} s run; "
-         f"{msg}")
+    msg = "ok" if not bad else f"{len(bad)} member(s) stopped early ({traj.message()})"
+    _log(f"[{label}] done: steps {info['steps']}, {wall:.1f} s with compilation; {msg}")
     return traj, info
-
-
-def _reached(traj, t_save):
-    return np.abs(np.asarray(traj.t) - t_save) <= 1e-9 * (1.0 + t_save)
-
-
-def _masked_area(traj, t_save):
-    return np.where(_reached(traj, t_save), np.asarray(traj.contact_area), np.nan)
-
-
-def _outline(r, z):
-    return np.concatenate([-r[::-1], r[1:]]), np.concatenate([z[::-1], z[1:]])
-
-
-def _figure(size=(6.4, 4.4)):
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=size, layout="constrained")
 
 
 def _density_label(rho):
@@ -180,48 +143,38 @@ def _density_label(rho):
 
 
 def plot_3b(path, t_save, traj, densities, young_dupre):
-    fig = _figure((8.0, 4.4))
+    fig = plotting.figure((8.0, 4.4))
     ax = fig.subplots()
-    area = _masked_area(traj, t_save)
+    area = traj.contact_area
     for i, rho in enumerate(densities):
         ax.plot(t_save, area[i], color=f"C{i}", lw=1.8, label=_density_label(rho))
         ax.axhline(young_dupre[i], color=f"C{i}", ls="--", lw=1)
     ax.plot([], [], "k--", lw=1, label="Young–Dupré equilibrium (Eq 10)")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("contact area (µm²)")
-    ax.set_title("Fig 3B: Brownian zipper (µ = 200 Pa·s)", fontsize=10)
-    ax.set_xlim(0, t_save[-1])
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
+    plotting.area_axes(ax, t_save[-1], "Fig 3B: Brownian zipper (µ = 200 Pa·s)")
     # Outside the axes: inside, it would hide the low-density plateaus and their dashed lines.
     fig.legend(fontsize=8, loc="outside right center")
     fig.savefig(path, dpi=120)
 
 
 def plot_5b(path, t_save, area):
-    fig = _figure()
+    fig = plotting.figure()
     ax = fig.subplots()
     ax.plot(t_save, area, "C0-", lw=2, label="protrusive zipper, no adhesion stress")
     slope = np.gradient(area, t_save)
     k = int(np.nanargmax(slope))
     ax.plot(t_save[k], area[k], "ko", ms=4,
             label=f"max slope {slope[k]:.2f} µm²/s at t = {t_save[k]:.0f} s")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("contact area (µm²)")
-    ax.set_title("Fig 5B: protrusive zipper (µ = 1660 Pa·s, s0 = 0.8 µm, σ_prot,max = 3529 Pa)",
-                 fontsize=10)
-    ax.set_xlim(0, t_save[-1])
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
+    plotting.area_axes(ax, t_save[-1],
+                       "Fig 5B: protrusive zipper (µ = 1660 Pa·s, s0 = 0.8 µm, σ_prot,max = 3529 Pa)")
     ax.legend(fontsize=8, loc="lower right")
     fig.savefig(path, dpi=120)
 
 
 def plot_5d(path, t_shape, r, z, s0_values, sigmas):
-    fig = _figure((8.0, 6.0))
+    fig = plotting.figure((8.0, 6.0))
     ax, zoom = fig.subplots(2, 1, height_ratios=[1.0, 1.2])
     for i, (s0, sig) in enumerate(zip(s0_values, sigmas)):
-        x, y = _outline(r[i], z[i])
+        x, y = plotting.outline(r[i], z[i])
         ax.plot(x, y, color=f"C{i}", lw=1.6,
                 label=f"s0 = {s0:g} µm, σ_prot,max = {sig:.0f} Pa")
         zoom.plot(x, y, color=f"C{i}", lw=1.6)
@@ -244,39 +197,30 @@ def plot_5d(path, t_shape, r, z, s0_values, sigmas):
 
 
 def plot_6a(path, t_save, traj, densities, t_ref, area_ref):
-    fig = _figure()
+    fig = plotting.figure()
     ax = fig.subplots()
-    area = _masked_area(traj, t_save)
+    area = traj.contact_area
     for i, rho in enumerate(densities):
         ax.plot(t_save, area[i], color=f"C{i}", lw=1.8, label=_density_label(rho))
     if area_ref is not None:
         ax.plot(t_ref, area_ref, "k--", lw=1.5, label="protrusion only (Fig 5B)")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("contact area (µm²)")
-    ax.set_title("Fig 6A: protrusive zipper with continuum adhesion", fontsize=10)
-    ax.set_xlim(0, t_save[-1])
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
+    plotting.area_axes(ax, t_save[-1], "Fig 6A: protrusive zipper with continuum adhesion")
     ax.legend(fontsize=8, loc="lower right")
     fig.savefig(path, dpi=120)
 
 
 def plot_7b(path, t_save, traj, densities, shifts):
-    fig = _figure()
+    fig = plotting.figure()
     ax = fig.subplots()
-    area = _masked_area(traj, t_save).reshape(len(densities), shifts, -1)
+    area = traj.contact_area.reshape(len(densities), shifts, -1)
     for i, rho in enumerate(densities):
         ax.fill_between(t_save, np.min(area[i], axis=0), np.max(area[i], axis=0),
                         color=f"C{i}", alpha=0.2, lw=0)
         ax.plot(t_save, np.mean(area[i], axis=0), color=f"C{i}", lw=1.8,
                 label=f"ρ_l = {rho:g} µm⁻²")
     ax.fill_between([], [], [], color="0.5", alpha=0.3, label=f"range over {shifts} site shifts")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("contact area (µm²)")
-    ax.set_title(f"Fig 7B: discrete adhesion sites (mean of {shifts} lateral shifts)", fontsize=10)
-    ax.set_xlim(0, t_save[-1])
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
+    plotting.area_axes(ax, t_save[-1],
+                       f"Fig 7B: discrete adhesion sites (mean of {shifts} lateral shifts)")
     ax.legend(fontsize=8, loc="lower right")
     fig.savefig(path, dpi=120)
 
@@ -311,8 +255,10 @@ def main(argv=None):
     unknown = sorted(set(only) - set(FIGURES))
     if unknown:
         parser.error(f"--only: unknown figure(s) {', '.join(unknown)}; choose from {FIGURES}")
-    out = pathlib.Path(args.out or ("figures-quick" if args.quick else "docs/figures"))
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out, _ = prepare_out_dir(args.out or ("figures-quick" if args.quick else "docs/figures"))
+    except OutputError as e:
+        parser.error(str(e))
 
     import jaxspread
 
@@ -350,7 +296,7 @@ def main(argv=None):
         traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("3B"), "3B", sizes)
         yd = young_dupre_areas(jaxspread.Params(), cont)
         plot_3b(out / "fig3b_brownian.png", t_save, traj, cont, yd)
-        info["final_area_um2"] = np.round(_masked_area(traj, t_save)[:, -1], 2).tolist()
+        info["final_area_um2"] = np.round(traj.contact_area[:, -1], 2).tolist()
         info["young_dupre_area_um2"] = np.round(yd, 2).tolist()
         info["densities_per_um2"] = list(cont)
         report["figures"]["3B"] = info
@@ -372,12 +318,12 @@ def main(argv=None):
                                   sigma_prot_max=jnp.asarray(sigma))
         traj, info = run_members(model, params, ["s0", "sigma_prot_max"], t_save,
                                  mode_for("5B"), label_5b, sizes)
-        area = _masked_area(traj, t_save)
+        area = traj.contact_area
         area_5b, t_5b = area[0], t_save
         if "5B" in only:
             plot_5b(out / "fig5b_protrusive.png", t_save, area_5b)
         k = int(np.argmin(np.abs(t_save - t_shape)))
-        reached = _reached(traj, t_save)[1:, k]
+        reached = np.isfinite(traj.t)[1:, k]
         if "5D" in only and np.all(reached):
             plot_5d(out / "fig5d_shapes.png", t_save[k], np.asarray(traj.r)[1:, k],
                     np.asarray(traj.z)[1:, k], S0_VALUES, sigma[1:])
@@ -396,7 +342,7 @@ def main(argv=None):
         params = jaxspread.Params(mu=model.viscosity, rho_l=jnp.asarray(cont))
         traj, info = run_members(model, params, ["rho_l"], t_save, mode_for("6A"), "6A", sizes)
         plot_6a(out / "fig6a_protrusive_adhesion.png", t_save, traj, cont, t_5b, area_5b)
-        info["final_area_um2"] = np.round(_masked_area(traj, t_save)[:, -1], 2).tolist()
+        info["final_area_um2"] = np.round(traj.contact_area[:, -1], 2).tolist()
         info["densities_per_um2"] = list(cont)
         report["figures"]["6A"] = info
         failed |= any(info["status"])
@@ -411,7 +357,7 @@ def main(argv=None):
         traj, info = run_members(model, params, ["rho_l", "site_shift"], t_save, mode_for("7B"),
                                  "7B", sizes)
         plot_7b(out / "fig7b_discrete.png", t_save, traj, disc, shifts)
-        final = _masked_area(traj, t_save)[:, -1].reshape(len(disc), shifts)
+        final = traj.contact_area[:, -1].reshape(len(disc), shifts)
         info["final_area_mean_um2"] = np.round(final.mean(axis=1), 2).tolist()
         info["densities_per_um2"], info["shifts"] = list(disc), shifts
         report["figures"]["7B"] = info
@@ -430,8 +376,7 @@ def main(argv=None):
             earlier = {}
         if not earlier.get("fast", True):
             report["figures"] = {**earlier.get("figures", {}), **report["figures"]}
-    with open(out / "figures.json", "w") as fh:
-        json.dump(report, fh, indent=2, ensure_ascii=False)
+    write_json(out / "figures.json", report)
     for path in sorted(out.glob("fig*.png")):
         size_kb = path.stat().st_size / 1024
         _log(f"  {path} ({size_kb:.0f} kB){'  OVER 300 kB' if size_kb > 300 else ''}")
@@ -447,9 +392,9 @@ def main(argv=None):
 
 
 def _estimate_full(report):
-    """Seconds for the full run: measured ms per member-step × the full runs' member-steps."""
+    """Seconds for the full run: measured ms per member-step × the full runs' member-steps (an
+    upper bound: the measured cost per step includes the compilation)."""
     per_step = {k: v["ms_per_member_step"] * 1e-3 for k, v in report["figures"].items()}
-    compile_s = {k: v["compile_s"] for k, v in report["figures"].items()}
     total = 0.0
     full = {
         "3B": ("brownian", 400.0, 201, len(DENSITIES_CONTINUUM)),
@@ -461,10 +406,10 @@ def _estimate_full(report):
         if key not in per_step:
             continue
         if report["figures"][key]["batch"] == "vmap":
-            steps = members * _budget(name, t_end, n_save, True)
+            steps = members * _worst_steps(name, t_end, n_save)
         else:
             steps = FULL_STEPS_SUM[key] + members * n_save
-        total += compile_s[key] + per_step[key] * steps
+        total += per_step[key] * steps
     return total
 
 

@@ -6,6 +6,8 @@ import dataclasses
 
 import numpy as np
 
+from jaxspread import plotting
+
 __all__ = ["fitted_curves", "plot_fit"]
 
 
@@ -22,38 +24,22 @@ def fitted_curves(problem, result):
     return np.asarray(t), np.asarray(a)
 
 
-def _binned(tau, area, width):
-    """Mean ± SEM of (tau, area) points in bins of `width` s (bins with ≥ 2 points)."""
-    edges = np.arange(np.floor(tau.min() / width) * width, tau.max() + width, width)
-    k = np.digitize(tau, edges)
-    rows = []
-    for j in np.unique(k):
-        sel = k == j
-        if sel.sum() >= 2:
-            a = area[sel]
-            rows.append((tau[sel].mean(), a.mean(), a.std(ddof=1) / np.sqrt(a.size)))
-    return np.asarray(rows).T if rows else np.empty((3, 0))
-
-
 def plot_fit(problem, result, path, bin_width=6.0):
     """Write a PNG: data (mean ± SEM per density, aligned at the fitted onsets) and the fit;
     below, the weighted residuals of every observation against model time."""
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     t, a = fitted_curves(problem, result)
     densities = problem.densities
-    colors = plt.cm.viridis(np.linspace(0.0, 0.85, len(densities)))
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 6.5), sharex=True,
-                                      gridspec_kw={"height_ratios": [3, 1.2]})
+    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, len(densities)))
+    fig = plotting.figure((7.0, 6.5))
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1.2])
     idx = problem.density_index()
     for k, rho in enumerate(densities):
         cells = [(c, result.onsets[c.cell_id]) for c, i in zip(problem.curves, idx) if i == k]
         tau = np.concatenate([c.t - o for c, o in cells])
         area = np.concatenate([c.area for c, _ in cells])
-        tm, am, se = _binned(tau, area, bin_width)
+        tm, am, se = plotting.binned_mean(tau, area, bin_width)
         top.errorbar(tm, am, yerr=se, fmt="o", ms=3, color=colors[k], alpha=0.8, lw=1,
                      label=f"{rho:g} µm⁻² ({len(cells)} cells)")
         top.plot(t, a[k], "-", color=colors[k], lw=2)
@@ -69,6 +55,5 @@ def plot_fit(problem, result, path, bin_width=6.0):
     bottom.set_ylabel("residual / σ")
     bottom.set_xlabel("time since contact (s)")
     top.set_xlim(min(-10.0, float(t[0])), float(t[-1]))
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+

@@ -1,81 +1,71 @@
-"""Command line: `jaxspread solver-demo` end to end, and clear errors for bad input (DESIGN.md §5)."""
+"""The `jaxspread` dispatcher: commands, `--version`, `params`, and one-line argument errors."""
 
-import json
+import importlib.metadata
 import subprocess
 import sys
 
 import pytest
 
-from jaxspread.cli import main
+from jaxspread import Params
+from jaxspread.cli import param_rows
+from jaxspread_cli import main
 
 
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo")
-    status = main(["solver-demo", "--out", str(out), "--n", "24"])
-    return status, out
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"jaxspread {importlib.metadata.version('jaxspread')}"
 
 
-def test_demo_writes_its_files(demo_run):
-    status, out = demo_run
-    assert status == 0
-    for name in ("relaxation.png", "velocity_field.png", "summary.json"):
-        path = out / name
-        assert path.is_file() and path.stat().st_size > 0, name
-    assert (out / "relaxation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+def test_params_table_lists_every_field(capsys):
+    assert main(["params"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = {line.split()[0]: line for line in lines[1:] if line.strip() and not line.startswith("µ")}
+    assert list(rows) == [f.name for f in Params.__dataclass_fields__.values()]
+    # name, unit, default, allowed range, meaning: read from jaxspread.params, not restated.
+    assert rows["s0"].split()[:4] == ["s0", "µm", "0.8", "(0,"]
+    assert "decay length of the protrusion stress" in rows["s0"]
+    assert rows["site_shift"].split()[:5] == ["site_shift", "1", "0", "[0,", "1]"]
+    for name, unit, default, allowed, meaning in param_rows():
+        assert unit and default and allowed and len(meaning) > 8, name
 
 
-def test_demo_numbers_against_exact_solutions(demo_run):
-    _, out = demo_run
-    s = json.loads((out / "summary.json").read_text())
-    rl, rc, pc = s["relaxation"], s["resting_cell"], s["pushed_cell"]
-    # Lamb's P2 rate (τ/(µa))·20/19 with τ = 10 Pa·µm (0.01 mN/m), µ = 1660 Pa·s, a = 4.25 µm.
-    assert rl["lamb_rate_per_s"] == pytest.approx(10.0 / (1660.0 * 4.25) * 20 / 19, rel=1e-12)
-    assert abs(rl["rate_per_s"] / rl["lamb_rate_per_s"] - 1) < 0.02
-    assert rl["volume_drift_rel"] < 1e-3
-    # A spherical cap with uniform tension is at rest; the disk carries the Laplace pressure 2τ/a.
-    assert rc["max_speed_over_tau_over_mu"] < 1e-6
-    assert rc["laplace_pressure_Pa"] == pytest.approx(2 * 10.0 / 4.25, rel=1e-12)
-    assert rc["disk_pressure_rel_err"] < 1e-6
-    # The pushed cell moves (σ s0/µ ≈ 0.5 µm/s sets the scale), with force and volume balance.
-    assert 1e-3 < pc["max_speed_um_per_s"] < 10.0
-    assert pc["force_disk_z_pN"] > 0
-    assert pc["force_imbalance_rel"] < 1e-3
-    assert pc["volume_rate_rel"] < 1e-3
+@pytest.mark.parametrize("command", ["simulate", "fit"])
+def test_help_of_set_points_to_params(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert "jaxspread params" in " ".join(capsys.readouterr().out.split())
 
 
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["solver-demo", "--n", "4"], "--n: must be between 16 and 256"),
-        (["solver-demo", "--n", "many"], "--n: expected an integer"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         ([], "required: COMMAND"),
+        (["simulate", "--model", "protrusive", "--out", "x", "--n-free", "2000"],
+         "--n-free: must be an integer in [8, 128]"),
+        (["simulate", "--model", "protrusive", "--out", "x", "--t-end", "1e9"],
+         "--t-end: must be a number in (0, 10000]"),
+        (["simulate", "--model", "protrusive", "--out", "x", "--t-end", "nan"],
+         "--t-end: must be a number in (0, 10000]"),
+        (["simulate", "--model", "discrete", "--out", "x", "--shifts", "0"], "--shifts: must be an integer in [1, 64]"),
+        (["fit", "d.csv", "--model", "discrete", "--out", "x", "--bond-width", "-1"],
+         "--bond-width: must be a number in (0, 1]"),
     ],
 )
-def test_bad_arguments_exit_with_a_message(argv, message, capsys):
+def test_bad_arguments_exit_2_with_one_line(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exc:
         main(argv)
-    assert exc.value.code != 0
-    assert message in capsys.readouterr().err
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
 
 
-def test_out_must_be_a_directory(tmp_path, capsys):
-    target = tmp_path / "a_file"
-    target.write_text("")
-    with pytest.raises(SystemExit) as exc:
-        main(["solver-demo", "--out", str(target)])
-    assert exc.value.code != 0
-    assert "exists and is not a directory" in capsys.readouterr().err
-
-
-def test_python_dash_m_entry_point():
-    res = subprocess.run(
-        [sys.executable, "-m", "jaxspread", "solver-demo", "--help"],
-        check=False,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert res.returncode == 0
-    assert "--out DIR" in res.stdout and "--n N" in res.stdout
+def test_python_dash_m_runs_the_console_script():
+    res = subprocess.run([sys.executable, "-m", "jaxspread", "simulate", "--help"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "--model" in res.stdout and "--out DIR" in res.stdout

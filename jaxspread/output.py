@@ -1,0 +1,88 @@
+"""File output shared by the command line, `fitting` and the benchmarks: folders, CSV, NPZ, JSON.
+
+`prepare_out_dir` is called after the options are checked and before any computing, so that a
+folder that cannot be written to is reported at once (naming the option) rather than after
+minutes of work; `remove_if_empty` takes back a folder it created when the run then fails
+before writing anything.
+"""
+
+import json
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+
+
+class OutputError(ValueError):
+    """An output folder that cannot be created or written to; the message names the option."""
+
+
+def prepare_out_dir(path, option="--out"):
+    """Create the folder `path` if needed and check that a file can be written in it.
+
+    **Returns:** `(folder, created)`: the folder as a `pathlib.Path`, and the top-most folder this
+    call created (None if `path` existed), for `remove_if_empty`. Raises `OutputError`
+    ("`option` PATH: why") if `path` is a file, cannot be created or is not writable.
+    """
+    out = pathlib.Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{option} {out}: exists and is not a directory")
+    created = None
+    if not out.exists():
+        created = out
+        while not created.parent.exists():
+            created = created.parent
+        try:
+            out.mkdir(parents=True)
+        except OSError as error:
+            raise OutputError(f"{option} {out}: cannot create the directory ({error.strerror})") from None
+    try:
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as error:
+        remove_if_empty(created)
+        raise OutputError(f"{option} {out}: cannot write to the directory ({error.strerror})") from None
+    return out, created
+
+
+def remove_if_empty(created):
+    """Remove the folders `prepare_out_dir` created (`created` and below) if they hold no file."""
+    if created is None:
+        return
+    for folder in sorted(pathlib.Path(created).glob("**/"), key=lambda p: -len(p.parts)):
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+
+
+def write_csv(path, columns):
+    """Write `columns`, a sequence of (name, 1-D values), as CSV with a header (10 significant
+    digits; NaN for missing values)."""
+    names = [name for name, _ in columns]
+    n = len(columns[0][1]) if columns else 0
+    with open(path, "w") as fh:
+        fh.write(",".join(names) + "\n")
+        for i in range(n):
+            fh.write(",".join(f"{values[i]:.10g}" for _, values in columns) + "\n")
+
+
+def write_npz(path, **arrays):
+    """Write numpy arrays to an uncompressed `.npz` file."""
+    np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+
+
+def write_json(path, payload):
+    """Write `payload` as indented UTF-8 JSON, atomically (a partial file never replaces a good
+    one: the text goes to a temporary file in the same folder, which is then renamed)."""
+    path = pathlib.Path(path)
+    text = json.dumps(payload, indent=2, ensure_ascii=False)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise

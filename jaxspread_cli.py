@@ -1,0 +1,62 @@
+"""The `jaxspread` console script: one command line over the simulator and the fitting layer.
+
+It lives outside both packages because it imports both: `jaxspread` (the simulator, which never
+imports `fitting`) registers `simulate` and `params`, `fitting.cli` registers `fit` and `demo`.
+Every command prints an error as one line on stderr: exit status 2 for bad input, 1 for a run
+that failed, 130 for Ctrl-C.
+"""
+
+import argparse
+import importlib.metadata
+import sys
+
+
+def _version():
+    try:
+        return importlib.metadata.version("jaxspread")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2), with a pointer to
+    `--help` instead of the usage text."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser():
+    """The argument parser of every command (each subparser sets its `handler`)."""
+    from fitting.cli import add_demo, add_fit
+    from jaxspread.cli import add_params, add_simulate
+
+    parser = Parser(
+        prog="jaxspread",
+        description="Differentiable axisymmetric Stokes simulator of immune-cell spreading "
+        "(units: µm, s, Pa, mN/m).",
+    )
+    parser.add_argument("--version", action="version", version=f"jaxspread {_version()}")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_demo(subparsers)
+    add_fit(subparsers)
+    add_simulate(subparsers)
+    add_params(subparsers)
+    return parser
+
+
+def main(argv=None):
+    """Parse `argv` (default: `sys.argv[1:]`), run the command; returns the exit status."""
+    try:
+        args = build_parser().parse_args(argv)
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print("jaxspread: interrupted", file=sys.stderr, flush=True)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

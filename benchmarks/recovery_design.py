@@ -30,7 +30,7 @@ import numpy as np
 from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit
 from fitting.fit import Objective, profile_path
 from fitting.solvers import LevenbergMarquardt
-from jaxspread import Config, Params, get_model, make_simulator
+from jaxspread import Config, Params, simulate
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
 CONFIG = Config(n_free=12, n_disk=6, max_steps=2000)
@@ -42,13 +42,13 @@ def synthetic(densities, cells, every, shifts=1, seed=1, config=CONFIG, t_after=
 
     With `shifts` > 1 the true curve is the mean over that many lateral site shifts (k/shifts).
     """
-    run = jax.jit(jax.vmap(make_simulator(get_model("discrete"), config), in_axes=(0, None)))
     rng = np.random.default_rng(seed)
     curves, onsets = [], []
     tau = np.arange(-6.0, t_after, every)
     for j, rho in enumerate(densities):
-        params = jax.vmap(lambda s: Params(rho_l=rho, site_shift=s, **TRUTH))(jnp.arange(shifts) / shifts)
-        area = np.asarray(run(params, jnp.asarray(np.maximum(tau, 0.0))).contact_area).mean(axis=0)
+        params = Params(rho_l=rho, site_shift=np.arange(shifts) / shifts, **TRUTH)
+        traj = simulate(params, "discrete", np.unique(np.maximum(tau, 0.0)), config)
+        area = np.interp(np.maximum(tau, 0.0), np.unique(np.maximum(tau, 0.0)), traj.contact_area.mean(axis=0))
         true = np.where(tau < 0, 0.0, area)
         for k in range(cells):
             onset = 20.0 + 15.0 * j + 7.0 * k

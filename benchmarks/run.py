@@ -176,7 +176,7 @@ def batch(batch_sizes, t_end, repeats, log, elements):
     for n in batch_sizes:
         log(f"batch: vmap over {n} trajectories, max_steps = {budget}")
         pb = jaxspread.broadcast_params(params, site_shift=np.arange(n) / n)
-        run = jax.vmap(jaxspread.make_simulator(model, config), in_axes=(0, None))
+        run = jaxspread.make_simulator(model, config)  # vmaps over pb's 1-D site_shift
         _, c, wall, out = _compile_and_time(run, (pb, t_save), repeats)
         status = np.asarray(out.status)
         rows.append({"n": n, "compile_s": round(c, 2), "run_s": round(wall, 3),

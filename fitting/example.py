@@ -38,31 +38,27 @@ def example_data_path() -> str:
 
 
 def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progress=True) -> CurveSet:
-    """Simulate the example cells (one `vmap`) and sample them like RICM movies."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxspread import Config, Params, get_model, make_simulator
+    """Simulate the example cells (one batch) and sample them like RICM movies."""
+    from jaxspread import Config, Params, simulate
 
     rng = np.random.default_rng(seed)
     n = len(densities) * cells
     rho = np.repeat(np.asarray(densities, float), cells)
     base = Params()
-    params = jax.tree_util.tree_map(lambda v: jnp.full(n, v, dtype=float), base).replace(
-        rho_l=jnp.asarray(rho),
-        s0=jnp.asarray(base.s0 * np.exp(0.1 * rng.standard_normal(n))),
-        sigma_prot_max=jnp.asarray(base.sigma_prot_max * np.exp(0.1 * rng.standard_normal(n))),
-        t0=jnp.asarray(base.t0 * np.exp(0.2 * rng.standard_normal(n))),
-        d0=jnp.asarray(base.d0 * (1.0 + 0.04 * rng.standard_normal(n))),
-        site_shift=jnp.asarray(rng.uniform(0.0, 1.0, n)),
+    params = base.replace(
+        rho_l=rho,
+        s0=base.s0 * np.exp(0.1 * rng.standard_normal(n)),
+        sigma_prot_max=base.sigma_prot_max * np.exp(0.1 * rng.standard_normal(n)),
+        t0=base.t0 * np.exp(0.2 * rng.standard_normal(n)),
+        d0=base.d0 * (1.0 + 0.04 * rng.standard_normal(n)),
+        site_shift=rng.uniform(0.0, 1.0, n),
     )
     t_model = np.arange(0.0, 201.0, 1.0)
-    run = make_simulator(get_model("discrete"), Config(n_free=24, n_disk=12, max_steps=2500))
     if progress:
         print(f"simulating {n} example cells ...", flush=True)
-    traj = jax.jit(jax.vmap(run, in_axes=(0, None)))(params, jnp.asarray(t_model))
-    if np.any(np.asarray(traj.status) != 0):
-        raise RuntimeError(f"example simulation failed: status {np.asarray(traj.status).tolist()}")
+    traj = simulate(params, "discrete", t_model, Config(n_free=24, n_disk=12))
+    if np.any(traj.status != 0):
+        raise RuntimeError(f"example simulation failed: {traj.message()}")
     areas = np.asarray(traj.contact_area)
     curves = []
     for i in range(n):

@@ -4,8 +4,9 @@ Steps:
 1. onsets: each curve's onset starts where the data's half-rise time (sigmoid fit,
    `fitting.metrics`) matches the model's half-rise at the starting parameters;
 2. step budget: the vmapped simulator runs a fixed-length scan in which every member pays
-   every step (under `vmap`, `lax.cond` becomes a select), so the budget is sized from one run
-   at the start (1.5× the largest step count, + 100) and grown if a trial exhausts it;
+   every step (under `vmap`, `lax.cond` becomes a select), so the budget is sized from the runs
+   at the start (`budget_from_steps` of 1.2× their largest step count) and doubled if a trial
+   exhausts it;
 3. optimisation by a solver strategy (`LevenbergMarquardt` by default, `OptaxSolver`);
 4. uncertainty: covariance s²(JᵀJ)⁻¹ of all unknowns at the optimum (Fisher / Gauss–Newton;
    J from the Jacobian strategy's covariance rule: central differences of ±10 % by default,
@@ -29,6 +30,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxspread import Status, simulate
+from jaxspread.timeloop import budget_from_steps
+
 from .metrics import fit_sigmoids
 from .problem import FitProblem
 from .solvers import LevenbergMarquardt
@@ -40,7 +44,7 @@ class Objective:
     """Residuals, Jacobian, cost and gradient of a `FitProblem` (jit-compiled, budget managed).
 
     `onsets` fixes the simulated time grid (`FitProblem.grid`); `max_steps` is the scan length of
-    the vmapped simulator, raised by half (and recompiled) whenever a call exhausts it.
+    the vmapped simulator, doubled (and recompiled) whenever a call exhausts it.
     """
 
     def __init__(self, problem: FitProblem, onsets, max_steps):
@@ -96,10 +100,10 @@ class Objective:
                 print(f"  ({('residuals', 'Jacobian', 'gradient')[which]}: compiled and ran in "
                       f"{time.perf_counter() - t:.0f} s)", flush=True)
             status = np.asarray(status)
-            if not np.any(status == 3):
+            if not np.any(status == Status.MAX_STEPS):
                 self.status, self.steps = status, np.asarray(steps)
                 return out
-            self.max_steps = int(1.5 * self.max_steps)
+            self.max_steps = 2 * self.max_steps
             self._called = set()
             print(f"  step budget exhausted: max_steps raised to {self.max_steps} (recompiling)", flush=True)
 
@@ -254,28 +258,21 @@ def _half_rise_time(t, a):
 
 
 def _start(problem: FitProblem):
-    """Model half-rise per density and a step budget, from runs at the starting values.
+    """Model half-rise per density and the steps taken, from runs at the starting values.
 
-    The runs span the longest curve plus 60 s (the fit's grid is about as long).
-
-    One density at a time, without `vmap`: then the idle steps after the last save are skipped
-    (`lax.cond`), so a generous budget costs nothing here.
+    The runs (`jaxspread.simulate`, one batch over the densities) span the longest curve plus
+    60 s (the fit's grid is about as long).
     """
-    from jaxspread import make_simulator
-
     t_end = problem.t_end or max(float(c.t[-1] - c.t[0]) for c in problem.curves) + 60.0
-    config = dataclasses.replace(problem.config, max_steps=max(problem.config.budget(t_end), 6000))
-    run = jax.jit(make_simulator(problem.model, config))
-    t_grid = jnp.arange(0.0, t_end + problem.dt, problem.dt)
-    t_half, steps = [], 0
-    for rho in problem.densities:
-        traj = run(problem.start.replace(rho_l=float(rho)), t_grid)
-        if int(traj.status) != 0:
+    t_grid = np.arange(0.0, t_end + problem.dt, problem.dt)
+    traj = simulate(problem.start.replace(rho_l=np.asarray(problem.densities, float)), problem.model, t_grid,
+                    problem.config)
+    for rho, status in zip(problem.densities, traj.status):
+        if status != Status.OK:
             raise RuntimeError(f"the simulation at the starting values failed at {rho:g} µm⁻²: "
-                               f"{traj.message()}; check the starting parameters")
-        t_half.append(_half_rise_time(np.asarray(t_grid), np.asarray(traj.contact_area)))
-        steps = max(steps, int(traj.steps))
-    return np.asarray(t_half), steps
+                               f"{Status(int(status)).message}; check the starting parameters")
+    t_half = [_half_rise_time(t_grid, a) for a in traj.contact_area]
+    return np.asarray(t_half), int(np.max(traj.steps))
 
 
 def fit(problem: FitProblem, solver=LevenbergMarquardt(), state=None, callback=None, progress=True,
@@ -301,7 +298,8 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), state=None, callback=N
     if onsets is None or max_steps is None:
         t_half, steps = _start(problem)
         onsets = initial_onsets(problem, t_half) if onsets is None else np.asarray(onsets)
-        max_steps = int(1.5 * steps) + 100 if max_steps is None else max_steps
+        # Site shifts and parameter changes move the step count: a wider margin than a rerun's.
+        max_steps = budget_from_steps(1.2 * steps) if max_steps is None else max_steps
     objective = Objective(problem, onsets, max_steps)
     x0 = problem.pack(problem.start, onsets)
     if progress:

@@ -27,11 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Config, Params, get_model, make_simulator
-from jaxspread.contact import DiscreteContact
-from jaxspread.models import Model
-from jaxspread.params import names as param_names
-from jaxspread.params import validate
+from jaxspread import Config, Model, Params, get_model, make_simulator, validate
 
 from .data import CurveSet
 
@@ -158,7 +154,7 @@ class FitProblem:
         object.__setattr__(self, "start", start)
         free = tuple(self.free)
         object.__setattr__(self, "free", free)
-        names = param_names()
+        names = tuple(f.name for f in dataclasses.fields(Params))
         if not free:
             raise ValueError("nothing to fit: `free` is empty")
         for name in free:
@@ -188,12 +184,14 @@ class FitProblem:
             raise ValueError("no curves to fit")
         if self.shifts < 1:
             raise ValueError(f"shifts must be >= 1, got {self.shifts}")
-        if self.shifts > 1 and not isinstance(model.contact, DiscreteContact):
+        if self.shifts > 1 and not model.discrete:
             raise ValueError(f"shifts applies to the discrete models (lateral shifts of the ligand rings); "
                              f"model {model.name!r} has none, so use shifts=1")
         if not self.dt > 0:
             raise ValueError(f"dt must be > 0, got {self.dt}")
         validate(start)
+        for c in self.curves:
+            model.check(start.replace(rho_l=float(c.density)))
 
     # --- bookkeeping -----------------------------------------------------------------------
 
@@ -262,21 +260,19 @@ class FitProblem:
     # --- model and residuals ------------------------------------------------------------
 
     def simulator(self, config):
-        """x, t_grid -> (A [n_densities, n_grid] µm², status [n_densities·shifts])."""
-        run = make_simulator(self.model, config)
-        densities = jnp.asarray(self.densities)
-        shifts = jnp.arange(self.shifts) / self.shifts
-        rho = jnp.repeat(densities, self.shifts)
-        shift = jnp.tile(shifts, densities.shape[0])
+        """x, t_grid -> (A [n_densities, n_grid] µm², (status, steps) [n_densities·shifts]).
 
-        def one(params, rho_k, shift_k, t_grid):
-            traj = run(params.replace(rho_l=rho_k, site_shift=shift_k), t_grid)
-            return traj.contact_area, traj.status, traj.steps
+        One batch (`make_simulator` over 1-D `rho_l` and `site_shift`): every density, each at
+        every lateral site shift, averaged over the shifts.
+        """
+        run = make_simulator(self.model, config)
+        rho = jnp.repeat(jnp.asarray(self.densities), self.shifts)
+        shift = jnp.tile(jnp.arange(self.shifts) / self.shifts, len(self.densities))
 
         def areas(x, t_grid):
-            params = self.params(x)
-            a, status, steps = jax.vmap(one, in_axes=(None, 0, 0, None))(params, rho, shift, t_grid)
-            return a.reshape(densities.shape[0], self.shifts, -1).mean(axis=1), (status, steps)
+            traj = run(self.params(x).replace(rho_l=rho, site_shift=shift), t_grid)
+            a = traj.contact_area.reshape(len(self.densities), self.shifts, -1).mean(axis=1)
+            return a, (traj.status, traj.steps)
 
         return areas
 

@@ -154,7 +154,12 @@ def step_budget(config, t_end):
     need = float(t_end) / config.dt_max + _COURANT_STEPS / courant * config.n_free / _COURANT_ELEMENTS
     if isinstance(config.step, Explicit):
         need *= 3.0  # the capillary limit, not accuracy, sets the explicit step
-    return int(np.ceil(1.25 * need)) + 8
+    return budget_from_steps(need)
+
+
+def budget_from_steps(steps):
+    """The scan length for runs like one that took `steps` steps: 1.25 × steps + 8."""
+    return int(np.ceil(1.25 * float(steps))) + 8
 
 
 class State(eqx.Module):

@@ -1,8 +1,8 @@
-"""Batches (`jaxspread.batch`): sharded over forced host devices vs one-device vmap; bad input.
+"""Batches: `simulate` sharded over forced host devices vs `make_simulator`'s vmap; bad input.
 
 The sharded run needs several devices, which XLA only creates at start-up, so it runs in a
 subprocess with `--xla_force_host_platform_device_count=4`; it prints a JSON summary that the
-tests here check. Reference: `jax.vmap` of `make_simulator` jitted on one device.
+tests here check. Reference: the vmapped `make_simulator` (one `lax.scan`) jitted on one device.
 """
 
 import json
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import jaxspread
-from jaxspread import batch
+from jaxspread import batch, driver
 
 SCRIPT = textwrap.dedent(
     """
@@ -24,17 +24,20 @@ SCRIPT = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import jaxspread
+    from jaxspread import driver
 
     model = jaxspread.get_model("discrete")
     config = jaxspread.Config(n_free=16, n_disk=8, max_steps=32)
     t_save = np.linspace(0.0, 3.0, 4)
     shifts = [0.0, 0.25, 0.5, 0.75]
     params = jaxspread.broadcast_params(jaxspread.Params(rho_l=300.0), site_shift=shifts)
-    out = jaxspread.simulate_batch(params, model, t_save, config)
-    ref = jax.jit(jax.vmap(jaxspread.make_simulator(model, config), in_axes=(0, None)))(params, t_save)
+    out = jaxspread.simulate(params, model, t_save, config)
+    ref = jax.jit(jaxspread.make_simulator(model, config, 3.0))(params, t_save)
     # A batch of 3 is padded to 4 (one member per device) and stripped again.
-    three = jaxspread.simulate_batch(jaxspread.stack_params(
+    three = jaxspread.simulate(jaxspread.stack_params(
         [jaxspread.Params(rho_l=300.0, site_shift=s) for s in shifts[:3]]), model, t_save, config)
+    placed, _, pad = driver._place(params, t_save, 4, None)
+    sharding = placed.site_shift.sharding
 
     def rel(a, b):
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
@@ -44,7 +47,6 @@ SCRIPT = textwrap.dedent(
         return float(np.max(np.where(np.isnan(b), 0.0, err))) if same_nan else float("inf")
 
     leaves, ref_leaves = jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(ref)
-    sharding = out.contact_area.sharding
     print(json.dumps({
         "devices": len(jax.devices()),
         "leaves": len(leaves) == len(ref_leaves),
@@ -54,8 +56,8 @@ SCRIPT = textwrap.dedent(
         "three_shape": list(three.contact_area.shape),
         "spec_is_batch": sharding.spec == jax.sharding.PartitionSpec("batch"),
         "device_set": len(sharding.device_set),
-        "shard_shapes": sorted({tuple(s.data.shape) for s in out.contact_area.addressable_shards}),
-        "n_shards": len(out.contact_area.addressable_shards),
+        "shard_shapes": sorted({tuple(s.data.shape) for s in placed.site_shift.addressable_shards}),
+        "n_shards": len(placed.site_shift.addressable_shards),
         "status": np.asarray(out.status).tolist(),
         "steps": np.asarray(out.steps).tolist(),
         "area_end": np.asarray(out.contact_area[:, -1]).tolist(),
@@ -85,11 +87,11 @@ def test_sharded_batch_equals_one_device_vmap(sharded_run):
     assert s["max_rel"] < 1e-12
 
 
-def test_output_is_sharded_over_four_devices(sharded_run):
+def test_batch_is_split_over_four_devices(sharded_run):
     s = sharded_run
     assert s["spec_is_batch"]
     assert s["device_set"] == 4 and s["n_shards"] == 4
-    assert s["shard_shapes"] == [[1, 4]]
+    assert s["shard_shapes"] == [[1]]
 
 
 def test_padded_batch_is_stripped_and_unchanged(sharded_run):
@@ -103,7 +105,7 @@ def test_batch_builders_agree():
     b = batch.stack_params([jaxspread.Params(mu=200.0, site_shift=s) for s in shifts])
     for name in jaxspread.params.names():
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    assert batch.batch_size(a) == 2
+    assert driver.batch_size(a) == 2
     np.testing.assert_array_equal(a.mu, [200.0, 200.0])
 
 
@@ -117,7 +119,8 @@ def test_batch_builders_agree():
         (lambda: batch.broadcast_params(jaxspread.Params(), s0=[]), ValueError, "empty"),
         (lambda: batch.stack_params([]), ValueError, "at least one"),
         (lambda: batch.stack_params([jaxspread.Params(), 3.0]), TypeError, "not a Params"),
-        (lambda: batch.batch_size(jaxspread.Params()), ValueError, "1-D array of one length"),
+        (lambda: driver.batch_size(jaxspread.Params(s0=np.ones((2, 2)))), ValueError, "1-D and of one length"),
+        (lambda: driver.batch_size(jaxspread.Params(s0=np.ones(2), t0=np.ones(3))), ValueError, "of one length"),
         (lambda: batch.batch_mesh(0), ValueError, "choose 1 to"),
         (lambda: batch.batch_mesh(10**6), ValueError, "choose 1 to"),
         (lambda: batch.batch_mesh([]), ValueError, "must not be empty"),
@@ -128,13 +131,35 @@ def test_bad_input_raises_clear_errors(call, error, match):
         call()
 
 
-def test_simulate_batch_validates_before_compiling():
+def test_simulate_validates_before_compiling():
     model = jaxspread.get_model("discrete")
     bad = batch.broadcast_params(jaxspread.Params(), site_shift=[0.0, 1.5])
     with pytest.raises(ValueError, match="site_shift = 1.5"):
-        batch.simulate_batch(bad, model, [0.0, 1.0])
+        jaxspread.simulate(bad, model, [0.0, 1.0])
     good = batch.broadcast_params(jaxspread.Params(), site_shift=[0.0, 0.5])
     with pytest.raises(ValueError, match="strictly increasing"):
-        batch.simulate_batch(good, model, [1.0, 0.5])
-    with pytest.raises(TypeError, match="batch Params"):
-        batch.simulate_batch({"s0": [1.0]}, model, [0.0, 1.0])
+        jaxspread.simulate(good, model, [1.0, 0.5])
+    with pytest.raises(TypeError, match="jaxspread.Params"):
+        jaxspread.simulate({"s0": [1.0]}, model, [0.0, 1.0])
+    with pytest.raises(ValueError, match=r"outside the discrete model's range \(0, 25000\]"):
+        jaxspread.simulate(jaxspread.Params(rho_l=1e6), model, [0.0, 1.0])
+    with pytest.raises(ValueError, match="outside the discrete model's range"):
+        jaxspread.simulate(batch.broadcast_params(jaxspread.Params(), rho_l=[1000.0, 0.0]), model, [0.0, 1.0])
+    with pytest.raises(ValueError, match="at most 1000000"):
+        jaxspread.simulate(jaxspread.Params(), model, [0.0, 1e9])
+    with pytest.raises(ValueError, match="unknown model 'discret'"):
+        jaxspread.simulate(jaxspread.Params(), "discret", [0.0, 1.0])
+    with pytest.raises(TypeError, match="must be a jaxspread.Model"):
+        jaxspread.simulate(jaxspread.Params(), 3, [0.0, 1.0])
+    with pytest.raises(ValueError, match="Config.n_free = 2000"):
+        jaxspread.Config(n_free=2000)
+
+
+def test_simulate_refuses_float32():
+    code = ("import jaxspread, numpy as np\n"
+            "try:\n    jaxspread.simulate(jaxspread.Params(), 'protrusive', np.array([0.0, 1.0]))\n"
+            "except RuntimeError as e:\n    print('refused:', e)\n")
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "refused: jaxspread needs float64" in proc.stdout

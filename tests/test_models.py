@@ -4,13 +4,10 @@ Each model runs once per module (batched over parameters with `vmap`) and the te
 trajectories. Resolution: 32 free-surface elements (finer than the default 24).
 """
 
-import equinox as eqx
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import Config, Params, get_model, laws, make_simulator
+from jaxspread import Config, Params, get_model, laws, simulate, stack_params
 from jaxspread.analytic import young_dupre_contact_area
 
 pytestmark = pytest.mark.slow
@@ -19,12 +16,10 @@ T_SAVE = np.arange(0.0, 201.0, 2.0)
 T_BROWNIAN = np.arange(0.0, 401.0, 4.0)  # the paper's Brownian-zipper runs last 400 s
 
 
-def run_batch(model, params_list, t_save, max_steps):
-    """Trajectories for several parameter sets in one vmapped, jitted scan."""
-    batched = jax.tree_util.tree_map(lambda *xs: jnp.asarray(xs), *params_list)
-    run = make_simulator(model, Config(n_free=32, n_disk=16, max_steps=max_steps))
-    traj = jax.jit(jax.vmap(run, in_axes=(0, None)))(batched, jnp.asarray(t_save))
-    assert np.all(np.asarray(traj.status) == 0), traj.message()
+def run_batch(model, params_list, t_save):
+    """Trajectories for several parameter sets in one batch (`jaxspread.simulate`)."""
+    traj = simulate(stack_params(params_list), model, t_save, Config(n_free=32, n_disk=16))
+    assert np.all(traj.status == 0), traj.message()
     return traj
 
 
@@ -37,7 +32,7 @@ def protrusive():
     # Default parameters, then Fig 5D's s0 series with σ_prot,max·s0 = 2.8 mN/m (2800 Pa·µm).
     base = Params(mu=1660.0)
     series = [base] + [base.replace(s0=s0, sigma_prot_max=2800.0 / s0) for s0 in (0.4, 2.0)]
-    return run_batch(get_model("protrusive"), series, T_SAVE, 1800)
+    return run_batch(get_model("protrusive"), series, T_SAVE)
 
 
 def test_volume_is_conserved_over_200_s(protrusive):
@@ -88,7 +83,7 @@ def test_smaller_s0_gives_thinner_lamella(protrusive):
 def brownian():
     densities = (100.0, 300.0, 1000.0)
     params = [Params(mu=200.0, rho_l=rho) for rho in densities]
-    return densities, run_batch(get_model("brownian"), params, T_BROWNIAN, 3200)
+    return densities, run_batch(get_model("brownian"), params, T_BROWNIAN)
 
 
 def test_brownian_zipper_fastest_at_first_contact(brownian):
@@ -126,7 +121,7 @@ def test_continuum_adhesion_matters_less_with_protrusion(brownian):
     # Fig 6A vs Fig 3B: with protrusion, adhesion speeds spreading somewhat, far less than it
     # changes the Brownian zipper.
     params = [Params(rho_l=rho) for rho in (100.0, 1000.0)]
-    traj = run_batch(get_model("protrusive-adhesion"), params, T_SAVE[:51], 1500)
+    traj = run_batch(get_model("protrusive-adhesion"), params, T_SAVE[:51])
     a = np.asarray(traj.contact_area)
     pa_gain = a[1, -1] / a[0, -1] - 1
     densities, bz = brownian
@@ -139,7 +134,7 @@ def test_continuum_adhesion_matters_less_with_protrusion(brownian):
 def discrete():
     densities = (30.0, 100.0, 1000.0, 10000.0)
     params = [Params(rho_l=rho) for rho in densities]
-    return densities, run_batch(get_model("discrete"), params, T_SAVE, 1800)
+    return densities, run_batch(get_model("discrete"), params, T_SAVE)
 
 
 def test_discrete_speeds_nearly_independent_of_density(discrete):
@@ -159,5 +154,5 @@ def test_discrete_plateau_increases_with_density(discrete):
 def test_receptor_limited_variant_lowers_highest_density_plateau(discrete):
     # Fig 8B (dashed): receptors (1000 µm⁻²) limit bonds at the highest ligand density.
     densities, traj = discrete
-    limited = run_batch(get_model("discrete-receptor"), [Params(rho_l=densities[-1])], T_SAVE, 1800)
+    limited = run_batch(get_model("discrete-receptor"), [Params(rho_l=densities[-1])], T_SAVE)
     assert float(limited.contact_area[0, -1]) < float(traj.contact_area[-1, -1])

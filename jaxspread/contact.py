@@ -98,16 +98,7 @@ def _radius_root(seg, coeffs, radii, start, steps=4):
     return jax.lax.stop_gradient(jax.lax.fori_loop(0, steps, body, jax.lax.stop_gradient(start)))
 
 
-def bond_step(x):
-    """The soft bond rule's step: cubic smoothstep 3x² − 2x³ on [0, 1], 0 below, 1 above.
-
-    Compact support: a membrane farther than half a width above the threshold forms no bond at
-    all (a sigmoid's exponential tail lets a stalled contact line creep, ring by ring, at a rate
-    that depends on e^(−Δh/w), which makes the plateau jump between neighbouring rings under tiny
-    parameter changes).
-    """
-    x = jnp.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
+bond_step = laws.smoothstep  # the soft bond rule's step (compact support: see its docstring)
 
 
 def _bond_step_integral(x):

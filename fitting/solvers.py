@@ -28,6 +28,13 @@ def _print(iteration, cost, extra=""):
     print(f"  iteration {iteration:3d}  loss {cost:.6e}{extra}", flush=True)
 
 
+def _resume(state, x0):
+    """(state, x, history, iteration) to go on from a callback's `state`; from x0 when it is None."""
+    state = dict(state or {})
+    x = np.asarray(state.get("x", x0), float)
+    return state, x, list(state.get("history", [])), int(state.get("iteration", 0))
+
+
 @dataclasses.dataclass(frozen=True)
 class LevenbergMarquardt:
     """Levenberg–Marquardt with Marquardt's diagonal scaling.
@@ -54,11 +61,8 @@ class LevenbergMarquardt:
     damping: float = 1e-3
 
     def run(self, objective, x0, state=None, callback=None, progress=True):
-        state = dict(state or {})
-        x = np.asarray(state.get("x", x0), float)
+        state, x, history, iteration = _resume(state, x0)
         lam = float(state.get("damping", self.damping))
-        history = list(state.get("history", []))
-        iteration = int(state.get("iteration", 0))
         converged = bool(state.get("converged", False))
         r, J = objective.residuals_and_jacobian(x)
         cost = 0.5 * float(r @ r)
@@ -129,10 +133,8 @@ class OptaxSolver:
     gtol: float = 1e-5
 
     def run(self, objective, x0, state=None, callback=None, progress=True):
-        state = dict(state or {})
-        x = jnp.asarray(state.get("x", x0), float)
-        history = list(state.get("history", []))
-        start = int(state.get("iteration", 0))
+        state, x, history, start = _resume(state, x0)
+        x = jnp.asarray(x, float)
         adam, lbfgs = optax.adam(self.learning_rate), optax.lbfgs()
         adam_state, lbfgs_state = adam.init(x), lbfgs.init(x)
         value_and_grad = objective.cost_and_gradient

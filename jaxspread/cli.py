@@ -311,10 +311,26 @@ def _cmd_simulate(args):
     print(f"done: {steps_text} steps in {wall:.1f} s; {reached}", flush=True)
     print(wrote, flush=True)
     if status != Status.OK:
-        hint = " (raise --max-steps)" if status == Status.MAX_STEPS and args.max_steps else ""
-        return error("simulate", f"the run stopped early: {traj.message()}{hint}; last reached: "
-                     f"{reached}", EXIT_FAILED)
+        return error("simulate", f"the run stopped early: {failure(traj, args.t_end, args.max_steps)}; "
+                     f"last reached: {reached}", EXIT_FAILED)
     return 0
+
+
+def failure(traj, t_end, max_steps=None):
+    """Why a run stopped, in the command line's terms. A step budget that runs out although the
+    library sized it (`max_steps` None) means the time step collapsed, which more steps do not
+    cure; only a budget given with --max-steps is worth raising."""
+    from . import Status
+
+    codes = np.atleast_1d(traj.status)
+    if Status(int(np.max(codes))) != Status.MAX_STEPS:
+        return traj.message()
+    if max_steps:
+        return f"{traj.message()} (raise --max-steps)"
+    stopped = codes == Status.MAX_STEPS
+    return (f"the time step became too small: {int(np.max(np.atleast_1d(traj.steps)[stopped]))} "
+            f"steps reached only t = {float(np.min(np.atleast_1d(traj.fail_time)[stopped])):.3g} s "
+            f"of {t_end:g} s (check the parameters)")
 
 
 def add_simulate(subparsers):

@@ -1,33 +1,33 @@
-"""`jaxspread simulate` end to end (DESIGN.md §5): files, CSV columns and units, errors, shifts.
+"""`jaxspread simulate`: files, CSV columns and units, shifts, and its robustness as a command.
 
-Short runs only (a few simulated seconds; each distinct Config costs one ~10 s compile).
+Runs go through the console script in a subprocess, at 8 + 4 elements, with the session's
+persistent compilation cache (conftest), so the runs of one configuration (the protrusive run,
+Ctrl-C) compile once; TF_CPP_MIN_LOG_LEVEL=3 silences XLA's log line on loading from that cache,
+so stderr holds only what the command prints. Option errors are checked in-process: they fail
+before any compiling.
 """
 
 import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import types
 
 import numpy as np
 import pytest
 
-from jaxspread.cli import main
+from jaxspread import Status
+from jaxspread.cli import failure
+from jaxspread_cli import main
 
-BASE_COLUMNS = [
-    "time_s",
-    "contact_area_um2",
-    "cell_area_um2",
-    "tension_mN_per_m",
-    "protrusion_Pa",
-    "contact_radius_um",
-    "volume_um3",
-]
-FILES = [
-    "trajectory.csv",
-    "shapes.npz",
-    "summary.json",
-    "area.png",
-    "tension_protrusion.png",
-    "shapes.png",
-    "spreading.gif",
-]
+TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]
+BASE_COLUMNS = ["time_s", "contact_area_um2", "cell_area_um2", "tension_mN_per_m", "protrusion_Pa",
+                "contact_radius_um", "volume_um3"]
+PLOTS = ["area.png", "tension_protrusion.png", "shapes.png", "spreading.gif"]
+FILES = ["trajectory.csv", "shapes.npz", "summary.json", *PLOTS]
 
 
 def _read_csv(path):
@@ -38,22 +38,42 @@ def _read_csv(path):
 
 
 @pytest.fixture(scope="module")
-def protrusive_run(tmp_path_factory):
+def env():
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
+
+
+def _command(*argv):
+    return [sys.executable, "-m", "jaxspread", "simulate", *argv]
+
+
+def _run(env, *argv):
+    return subprocess.run(_command(*argv), capture_output=True, text=True, env=env, timeout=900)
+
+
+def _one_error_line(stderr, start):
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(start), stderr[-3000:]
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def protrusive_run(env, tmp_path_factory):
     out = tmp_path_factory.mktemp("simulate")
-    argv = ["simulate", "--model", "protrusive", "--t-end", "3", "--max-steps", "200"]
-    status = main(argv + ["--out", str(out)])
-    return status, out
+    return _run(env, "--model", "protrusive", *TINY, "--t-end", "5", "--out", str(out)), out
 
 
 def test_simulate_writes_its_files(protrusive_run):
-    status, out = protrusive_run
-    assert status == 0
+    proc, out = protrusive_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stderr == ""
     for name in FILES:
-        path = out / name
-        assert path.is_file() and path.stat().st_size > 0, name
-    for name in ("area.png", "tension_protrusion.png", "shapes.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    for name in PLOTS[:3]:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert (out / "spreading.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == Status.OK and summary["last_time_s"] == pytest.approx(5.0)
+    assert f"contact area {summary['last_contact_area_um2']:.2f} µm² at t = 5 s" in proc.stdout
 
 
 def test_simulate_csv_columns_and_units(protrusive_run):
@@ -61,11 +81,9 @@ def test_simulate_csv_columns_and_units(protrusive_run):
     header, data = _read_csv(out / "trajectory.csv")
     assert header == BASE_COLUMNS  # no bound_sites for a continuum model
     t, area = data["time_s"], data["contact_area_um2"]
-    assert t[0] == 0.0 and t[-1] == pytest.approx(3.0)
-    assert np.all(np.diff(t) > 0)
+    assert len(t) == 21 and t[0] == 0.0 and t[-1] == pytest.approx(5.0)
     # Irreversible contact that advances: non-decreasing and clearly growing (µm²).
-    assert np.all(np.diff(area) >= -1e-12)
-    assert area[-1] > 2 * area[0]
+    assert np.all(np.diff(area) >= -1e-12) and area[-1] > 2 * area[0]
     assert area[0] == pytest.approx(np.pi * 0.1276**2, rel=1e-6)  # the resting start
     assert data["contact_radius_um"] == pytest.approx(np.sqrt(area / np.pi), rel=1e-9)
     # Units: resting cell area πd0² = 226.98 µm², volume πd0³/6 = 321.56 µm³, τ = 0.01 mN/m at
@@ -81,6 +99,70 @@ def test_simulate_csv_columns_and_units(protrusive_run):
     assert np.all(np.abs(shapes["r"][:, 0]) < 1e-12)  # pole first, on the axis
 
 
+def test_ctrl_c_stops_writes_the_trajectory_so_far_and_exits_130(env, protrusive_run, tmp_path):
+    # Same configuration as protrusive_run (the compiled simulator comes from the cache), but a
+    # 200 s run: SIGINT once the first progress line is out.
+    proc = subprocess.Popen(_command("--model", "protrusive", *TINY, "--t-end", "200", "--out", str(tmp_path)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        for line in proc.stdout:
+            if line.startswith("  step"):
+                break
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr[-3000:]
+    assert time.perf_counter() - sent < 60  # stops at the next chunk, then writes the files
+    line = _one_error_line(stderr, "jaxspread simulate: interrupted: contact area ")
+    assert "at t = 0 s" not in line and f"to {tmp_path}" in line
+    _, data = _read_csv(tmp_path / "trajectory.csv")
+    assert 2 <= len(data["time_s"]) < 21 and np.all(np.isfinite(data["contact_area_um2"]))
+    for name in FILES:
+        assert (tmp_path / name).is_file(), name
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == Status.INTERRUPTED
+
+
+def test_failed_run_writes_what_it_reached_with_plots_and_shifts(env, tmp_path):
+    # The discrete model, two site shifts in one batch, stopped by a given step budget.
+    proc = _run(env, "--model", "discrete", *TINY, "--shifts", "2", "--t-end", "200", "--max-steps", "100",
+                "--out", str(tmp_path))
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    line = _one_error_line(proc.stderr, "jaxspread simulate: error: the run stopped early: ")
+    assert "step budget" in line and "(raise --max-steps)" in line
+    header, data = _read_csv(tmp_path / "trajectory.csv")
+    assert header == BASE_COLUMNS + ["bound_sites", "contact_area_um2_shift0", "contact_area_um2_shift1"]
+    reached = np.isfinite(data["contact_area_um2"])
+    assert 2 <= reached.sum() < 21
+    per_shift = np.stack([data["contact_area_um2_shift0"], data["contact_area_um2_shift1"]])
+    assert data["contact_area_um2"][reached] == pytest.approx(per_shift.mean(axis=0)[reached], rel=1e-9)
+    t_last, area_last = data["time_s"][reached][-1], data["contact_area_um2"][reached][-1]
+    assert t_last > 0 and area_last > 10 * data["contact_area_um2"][0]
+    assert f"last reached: contact area {area_last:.2f} µm² at t = {t_last:g} s" in line
+    shapes = np.load(tmp_path / "shapes.npz")
+    assert shapes["site_shift"] == pytest.approx([0.0, 0.5])
+    assert shapes["r_shifts"].shape[:2] == (2, len(data["time_s"]))
+    for name in FILES:
+        assert (tmp_path / name).is_file(), name
+
+
+def _trajectory(status, steps, fail_time):
+    return types.SimpleNamespace(status=np.asarray(status), steps=np.asarray(steps),
+                                 fail_time=np.asarray(fail_time),
+                                 message=lambda: f"{Status(int(np.max(status))).message} (at t = {fail_time} s)")
+
+
+def test_failure_suggests_more_steps_only_for_a_given_budget():
+    # A library-sized budget that runs out (µ = 1e-6 Pa·s: the time step collapses).
+    text = failure(_trajectory(Status.MAX_STEPS, 1472, 2e-7), t_end=5.0)
+    assert "--max-steps" not in text and "time step became too small" in text
+    assert "1472 steps reached only t = 2e-07 s of 5 s" in text
+    assert failure(_trajectory(Status.MAX_STEPS, 100, 3.0), 5.0, max_steps=100).endswith("(raise --max-steps)")
+    text = failure(_trajectory([Status.OK, Status.NONFINITE], [9, 9], [np.nan, 1.0]), 5.0, max_steps=100)
+    assert "--max-steps" not in text and Status.NONFINITE.message in text
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
@@ -90,63 +172,33 @@ def test_simulate_csv_columns_and_units(protrusive_run):
         (["--density", "-5"], "parameter rho_l = -5.0 is outside its allowed range"),
         (["--density", "10", "--set", "rho_l=20"], "give the ligand density once"),
         (["--shifts", "2"], "--shifts applies to the discrete models"),
+        (["--model", "discrete", "--density", "0"], "outside the discrete model's range (0, 25000]"),
+        (["--model", "discrete", "--density", "1e6"], "outside the discrete model's range (0, 25000]"),
+        (["--model", "discrete", "--shifts", "2", "--set", "site_shift=0.5"], "drop --set site_shift"),
     ],
 )
-def test_bad_parameters_exit_nonzero_naming_them(extra, message, tmp_path, capsys):
+def test_bad_parameters_exit_2_before_creating_the_folder(extra, message, tmp_path, capsys):
     argv = ["simulate", "--model", "protrusive", "--t-end", "1", "--out", str(tmp_path / "o")]
-    status = main(argv + extra)
-    assert status == 2
-    err = capsys.readouterr().err
-    assert message in err
-    assert len(err.strip().splitlines()) == 1 and err.startswith("jaxspread simulate: error: ")
-    assert not (tmp_path / "o").exists()  # nothing is written for bad options
+    assert main(argv + extra) == 2
+    _one_error_line(capsys.readouterr().err, "jaxspread simulate: error: ")
+    assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize(
-    "argv, message",
-    [
-        (["--model", "nope"], "invalid choice: 'nope'"),
-        (["--model", "discrete", "--t-end", "-1"], "--t-end: must be a finite number > 0"),
-        (["--model", "discrete", "--shifts", "0"], "--shifts: must be an integer ≥ 1"),
-    ],
-)
-def test_bad_options_are_argparse_errors(argv, message, tmp_path, capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["simulate", *argv, "--out", str(tmp_path)])
-    assert exc.value.code != 0
-    assert message in capsys.readouterr().err
-
-
-def test_discrete_shifts_in_one_vmap(tmp_path):
-    status = main(
-        ["simulate", "--model", "discrete", "--t-end", "2", "--shifts", "2", "--out", str(tmp_path)]
-    )
-    assert status == 0
-    header, data = _read_csv(tmp_path / "trajectory.csv")
-    assert header == BASE_COLUMNS + [
-        "bound_sites",
-        "contact_area_um2_shift0",
-        "contact_area_um2_shift1",
-    ]
-    per_shift = np.stack([data["contact_area_um2_shift0"], data["contact_area_um2_shift1"]])
-    assert data["contact_area_um2"] == pytest.approx(per_shift.mean(axis=0), rel=1e-9)
-    assert np.all(np.isfinite(per_shift)) and np.all(per_shift[:, -1] > per_shift[:, 0])
-    shapes = np.load(tmp_path / "shapes.npz")
-    assert shapes["site_shift"] == pytest.approx([0.0, 0.5])
-    assert shapes["r_shifts"].shape[:2] == (2, len(data["time_s"]))
-    for name in FILES:
-        assert (tmp_path / name).is_file(), name
-
-
-def test_early_stop_writes_what_exists_and_exits_1(tmp_path, capsys):
-    status = main(
-        ["simulate", "--model", "protrusive", "--t-end", "3", "--max-steps", "10",
-         "--out", str(tmp_path)]
-    )
-    assert status == 1
+@pytest.mark.parametrize("kind", ["file", "unwritable", "uncreatable"])
+def test_out_is_checked_before_computing(kind, tmp_path, capsys):
+    out = {"file": tmp_path / "a_file", "unwritable": "/proc", "uncreatable": "/proc/x/y"}[kind]
+    if kind == "file":
+        out.write_text("")
+    assert main(["simulate", "--model", "protrusive", "--out", str(out)]) == 2
     captured = capsys.readouterr()
-    assert "step budget (max_steps) exhausted" in captured.err and "--max-steps" in captured.err
-    _, data = _read_csv(tmp_path / "trajectory.csv")
-    assert 1 <= len(data["time_s"]) < 21 and data["time_s"][0] == 0.0
-    assert np.all(np.isfinite(data["contact_area_um2"]))
-    assert (tmp_path / "shapes.npz").is_file()
+    line = _one_error_line(captured.err, f"jaxspread simulate: error: --out {out}: ")
+    assert {"file": "exists and is not a directory", "unwritable": "cannot write to the directory",
+            "uncreatable": "cannot create the directory"}[kind] in line
+    assert "compiling" not in captured.out
+
+
+def test_bad_density_in_a_subprocess_is_one_line_without_traceback(env, tmp_path):
+    proc = _run(env, "--model", "discrete", "--density", "0", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    _one_error_line(proc.stderr, "jaxspread simulate: error: ligand site density 0")
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,131 @@
+"""`jaxspread fit` as a command: every bad option, data file or state is one line (exit 2) found
+before the output folder is created, and Ctrl-C keeps a state that `--resume` accepts (exit 130).
+
+The data are one made-up curve (the checks concern the command, not the fit); only the Ctrl-C
+test compiles, at 8 + 4 elements, in a subprocess.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fitting import Curve, CurveSet, write_curves
+from fitting.cli import STATE_FILE, load_state
+from jaxspread_cli import build_parser, main
+
+
+def _curve(density):
+    t = np.arange(0.0, 40.0, 2.0)
+    return Curve("cell_1", density, t, 60.0 * (1.0 - np.exp(-np.maximum(t - 6.0, 0.0) / 15.0)) + 0.05)
+
+
+@pytest.fixture
+def data(tmp_path):
+    path = tmp_path / "data.csv"
+    write_curves(path, CurveSet((_curve(1000.0),)))
+    return path
+
+
+def _fit_argv(data, out, *extra, model="protrusive"):
+    return ["fit", str(data), "--model", model, "--free", "s0", "--n-free", "8", "--out", str(out), *extra]
+
+
+def _one_line(err):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("jaxspread fit: error: "), err
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--free", "bogus"], "unknown parameter 'bogus'"),
+        (["--set", "s0=-1"], "parameter s0 = -1.0 is outside its allowed range"),
+        (["--bounds", "s0=1"], "--bounds 's0=1': expected name=A:B"),
+        (["--bond-width", "0.1"], "--bond-width applies to the discrete models"),
+        (["--resume"], "--resume: no "),
+    ],
+)
+def test_option_errors_leave_no_output_folder(extra, message, data, tmp_path, capsys):
+    out = tmp_path / "new" / "out"
+    assert main(_fit_argv(data, out, *extra)) == 2
+    assert message in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("density", [1e6, 30000.0])
+def test_densities_outside_the_models_range_are_rejected_up_front(density, tmp_path, capsys):
+    path = tmp_path / "data.csv"
+    write_curves(path, CurveSet((_curve(density),)))
+    assert main(_fit_argv(path, tmp_path / "o", model="discrete")) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert str(path) in line and "outside the discrete model's range (0, 25000]" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_zero_density_is_rejected_for_the_discrete_model(tmp_path, capsys):
+    path = tmp_path / "data.csv"
+    write_curves(path, CurveSet((_curve(0.0),)))
+    assert main(_fit_argv(path, tmp_path / "o", model="discrete")) == 2
+    assert "(0, 25000]" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("out, message", [("/proc", "cannot write to the directory"),
+                                          ("/proc/x", "cannot create the directory")])
+def test_out_is_checked_before_fitting(out, message, data, capsys):
+    assert main(_fit_argv(data, out)) == 2
+    assert f"--out {out}: {message}" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("text", ["", "{not json", '{"options": {}}', "[]"])
+def test_corrupt_or_empty_state_is_one_line(text, data, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / STATE_FILE).write_text(text)
+    assert main(_fit_argv(data, out, "--resume")) == 2
+    assert "is not a readable fit state" in _one_line(capsys.readouterr().err)
+
+
+def test_resume_with_other_options_names_them(data, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    args = build_parser().parse_args(_fit_argv(data, out, "--set", "t0=50"))
+    options = {k: getattr(args, k) for k in ("data", "model", "free", "set", "bounds", "prior", "shifts",
+                                             "n_free", "bond_width", "solver")}
+    (out / STATE_FILE).write_text(json.dumps({"options": options, "state": {"iteration": 1}}))
+    assert main(_fit_argv(data, out, "--set", "t0=60", "--shifts", "1", "--resume")) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "written with other --set;" in line
+    assert main(_fit_argv(data, out, "--free", "t0", "--solver", "optax", "--set", "t0=50", "--resume")) == 2
+    assert "written with other --free, --solver;" in _one_line(capsys.readouterr().err)
+
+
+def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, tmp_path):
+    out = tmp_path / "o"
+    argv = _fit_argv(data, out, "--max-iter", "50")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
+    proc = subprocess.Popen([sys.executable, "-m", "jaxspread", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    saved = None
+    try:
+        for line in proc.stdout:
+            if line.startswith("  iteration   1"):
+                # The state of the iteration just printed is already on disk.
+                saved = json.loads((out / STATE_FILE).read_text())
+                break
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert saved is not None and saved["state"]["iteration"] >= 1, stderr[-3000:]
+    assert proc.returncode == 130, stderr[-3000:]
+    lines = stderr.strip().splitlines()
+    assert lines == [f"jaxspread fit: interrupted: the last state is in {out / STATE_FILE} "
+                     "(continue with --resume)"]
+    state = load_state(build_parser().parse_args(argv + ["--resume"]), out / STATE_FILE)
+    assert state["iteration"] >= 1 and len(state["history"]) == state["iteration"] + 1

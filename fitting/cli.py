@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from jaxspread import output
-from jaxspread.cli import EXIT_INTERRUPTED, add_set_option, elements, error, number
+from jaxspread.cli import EXIT_FAILED, EXIT_INTERRUPTED, add_set_option, elements, error, number
 
 from .data import DataError, load_curves
 
@@ -198,6 +198,8 @@ def _cmd_fit(args):
         result = run_fit(args, problem, state, out)
     except FitError as e:
         return error("fit", e)
+    except (RuntimeError, ValueError, MemoryError) as e:  # a simulation or the solver failed
+        return error("fit", f"the fit failed: {e}", EXIT_FAILED)
     except KeyboardInterrupt:
         return _interrupted("fit", out)
     print(format_result(result))
@@ -265,6 +267,8 @@ def _cmd_demo(args):
         result = run_fit(args, problem, state, out)
     except FitError as e:
         return error("demo", e)
+    except (RuntimeError, ValueError, MemoryError) as e:  # a simulation or the solver failed
+        return error("demo", f"the fit failed: {e}", EXIT_FAILED)
     except KeyboardInterrupt:
         return _interrupted("demo", out)
     truth = {n: getattr(Params(), n) for n in result.names}

@@ -281,6 +281,13 @@ def _cmd_simulate(args):
     except ValueError as e:  # the library's checks of the run as a whole (size, memory)
         output.remove_if_empty(created)
         return error("simulate", e)
+    except KeyboardInterrupt:  # before the first chunk of steps: nothing computed
+        output.remove_if_empty(created)
+        return error("simulate", "before the first step; nothing written", EXIT_INTERRUPTED,
+                     kind="interrupted")
+    except (RuntimeError, MemoryError) as e:  # XLA errors (out of memory, ...) are RuntimeErrors
+        output.remove_if_empty(created)
+        return error("simulate", f"the run failed: {e}", EXIT_FAILED)
     wall = time.perf_counter() - t0
     title = f"{model.name}, ρ_l = {float(np.max(params.rho_l)):g} µm⁻²" if model.uses_density else model.name
     files = write_outputs(out, traj, t_save, model, shifts, title)
@@ -295,7 +302,7 @@ def _cmd_simulate(args):
         "n_save": n_save,
         "site_shifts": None if shifts is None else shifts.tolist(),
         "status": int(status),
-        "message": "interrupted" if interrupted else traj.message(),
+        "message": traj.message(),
         "steps": steps.tolist(),
         "last_time_s": t_last,
         "last_contact_area_um2": area_last,

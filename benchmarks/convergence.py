@@ -1,4 +1,4 @@
-"""Convergence of the boundary-integral Stokes solver against exact solutions (DESIGN.md §4).
+"""Convergence of the boundary-integral Stokes solver against exact solutions (docs/numerics.md §4).
 
 Error against N (elements on the meridian of the free surface; the contact disk gets N/2):
 - (a) rigid sphere translating in unbounded fluid (`solve_velocity(exterior=True)`): relative

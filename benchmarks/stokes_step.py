@@ -1,6 +1,6 @@
 """Compile time and time per solve of the jitted boundary-integral Stokes solves.
 
-Cases (DESIGN.md §6, "cost is kernel evaluation, not the solve"):
+Cases (docs/numerics.md §6, "cost is kernel evaluation, not the solve"):
 - `mixed`: `solve_mixed` on the resting spherical cap (radius 4.25, contact radius 3.0, contact
   angle above 90°) with N free-surface elements and N/2 disk elements, traction −τ(κ_m + κ_a)n;
 - `drop`: `solve_traction` on a free drop (sphere of radius 4.25 with a 1 % P2 perturbation)
@@ -8,7 +8,7 @@ Cases (DESIGN.md §6, "cost is kernel evaluation, not the solve"):
 
 compile_s is the time of `jit(...).lower(...).compile()`; solve_ms is the median wall time of
 the compiled call (with `jax.block_until_ready`) over `--repeats` calls after one warm-up call.
-The time targets are those of the simulator step (DESIGN.md / the performance issue): they
+The time targets are those of the simulator step (docs/performance.md §1): they
 apply to the mixed solve, which is what every time step of a spreading simulation calls.
 
 Usage::

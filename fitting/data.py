@@ -1,6 +1,6 @@
 """Contact-area-vs-time curves: a validated CSV loader, a writer and a padded array view.
 
-The file format is the long CSV of DESIGN.md §5, one row per observation::
+The file format is the long CSV of docs/numerics.md §5, one row per observation::
 
     cell_id, ligand_density_per_um2, time_s, contact_area_um2[, extra columns...]
 

@@ -204,7 +204,7 @@ class FitResult:
         return problem.params(jnp.asarray(self.x))
 
     def to_json(self):
-        """The fit as a JSON-ready dict (the keys of DESIGN.md §5 first)."""
+        """The fit as a JSON-ready dict (the keys of docs/numerics.md §5 first)."""
         return {
             "values": self.values, "std_errors": self.std_errors,
             "covariance": np.asarray(self.covariance).tolist(), "loss": self.loss,

@@ -73,12 +73,11 @@ class FiniteDifferences(eqx.Module):
     of `covariance_step`, computed as the mean of the forward differences at +h and −h (the same
     compiled function, the step being a traced argument). All perturbed parameter sets run in the
     same `vmap` as the base point. Why differences rather than AD by default: the pathwise AD
-    derivative is exact for the simulated curve (`benchmarks/gradient_check.py`: 3e-6 against
-    converged central differences over 200 s), but that curve is rough on scales far below a
-    percent: a ring that bonds or not at the end of spreading moves the plateau by one ring
-    (≈ 1.7 µm²) between parameter values 1e-3 apart, and a difference over a few percent says how a
-    curve moves when a parameter changes by a percent. The uncertainty, which concerns changes of
-    the size of the error bars, is read off a wider, symmetric difference.
+    derivative is exact for the simulated curve, but that curve is rough on scales far below a
+    percent (a ring that bonds or not at the end of spreading moves the plateau by one ring
+    between nearby parameter values), while a difference over a few percent says how a curve
+    moves when a parameter changes by a percent. The uncertainty, which concerns changes of the
+    size of the error bars, is read off a wider, symmetric difference.
     """
 
     step: float = 0.03
@@ -122,7 +121,7 @@ class FitProblem:
     - `start`: starting values of the free parameters and values of the fixed ones
       (default `Params()` with the model's viscosity).
     - `config`: numerical settings of the simulations (default: the simulator's converged
-      `Config()`; coarser settings are several % off, README "Convergence").
+      `Config()`; coarser settings are several % off, docs/validation.md §2).
     - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
     - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
     - `errors`: the measurement `ErrorModel`.

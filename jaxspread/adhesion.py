@@ -1,6 +1,6 @@
 """Continuum adhesion stress of the paper's Eq 6 at free-surface membrane points.
 
-The stress on a membrane point x is (MODEL.md, "Adhesion"; REFERENCE_IMPLEMENTATION.md §2.3)
+The stress on a membrane point x is (docs/model.md §5, "Adhesion")
 
     σ_adh(x) = σ_o ρ_l ∬_{ρ ≥ R_c} û(x → y) [(D0/D)⁴ − (D0/D)⁷] dA(y),   D = |y − x|,
 

@@ -19,7 +19,7 @@ node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decre
   d_thresh (Eq 12) of it; bonds are soft, b_k = S((d_thresh − h_k)/w + ½) with S a C¹ cubic
   step of compact support (`bond_step`), averaged over the step (h_k varying linearly in time
   between its values on the curve before and after the step: `step_averaged_bond`), kept as a
-  running maximum B_k (no compounding over steps, DESIGN.md §3), and the contact radius is the
+  running maximum B_k (no compounding over steps, docs/numerics.md §3), and the contact radius is the
   soft outermost bound ring R_c = R_c0 + Σ_k Δr_k·(1 − Π_{j≥k}(1 − B_j)). The membrane between
   the old contact line and the new bond is zipped down (re-anchoring).
 

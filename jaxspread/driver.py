@@ -91,9 +91,12 @@ def simulate(params, model, t_save, config: Config = Config(), *, devices=None):
       many) or a sequence of devices. Multi-host: call `jax.distributed.initialize()` first and
       call `simulate` with the same batch in every process.
 
-    **Returns:** a `Trajectory` of numpy arrays (a batch adds a leading axis n to every field).
-    A run that fails does not raise: its `status` (`Status`) says why, `fail_time` when, and
-    the save times it did not reach hold NaN.
+    **Returns:** a `Trajectory` of numpy arrays (a batch adds a leading axis n to every field):
+    at each save time `t` (s), `contact_area` (µm²), `contact_radius` (µm), `cell_area` (µm²),
+    `volume` (µm³), `tension` (mN/m), `protrusion` (Pa), `bound_sites`, the shape `r`, `z`
+    (µm, pole first); per run `status` (`Status`), `fail_time` (s), `steps` and
+    `volume_correction`. A run that fails does not raise: its `status` says why, `fail_time`
+    when, and the save times it did not reach hold NaN.
 
     **Raises:** `ValueError` / `TypeError` for bad input (before compiling), `RuntimeError`
     if float64 is not enabled, `Interrupted` on Ctrl-C (with the partial trajectory).

@@ -5,7 +5,7 @@ pair of boundary points, so they are computed by the arithmetic–geometric mean
 number of iterations (jit-, vmap- and grad-friendly, float64-accurate to ~1e-15 relative on
 m ∈ [0, 1 − 1e-12]).
 
-Two numerical details matter (DESIGN.md §6):
+Two numerical details matter (docs/numerics.md §6):
 - the complementary parameter m1 = 1 − m can be passed separately, so that callers who know
   it from a separation distance (the ring kernels do) do not lose digits forming 1 − m;
 - derivatives are not taken through the AGM (where dE/dm cancels near m = 1) but from the

@@ -107,7 +107,7 @@ def curvatures(seg: Segment, r, z):
 
     Positive for a convex surface (a sphere of radius a has both equal to 1/a). The
     azimuthal curvature sin φ / r = n_r / r takes its limit κ_meridional on the axis
-    (DESIGN.md §3), by static slicing so that no 0/0 enters values or gradients. At a
+    (docs/numerics.md §3), by static slicing so that no 0/0 enters values or gradients. At a
     degenerate end, κ = (x₂ × x₄)/(3|x₂|³) with x_k = d^k x/dθ^k (the limit θ → 0 of the
     usual formula, since x₁ and x₃ vanish there).
     """

@@ -9,7 +9,7 @@ integrals of the 3-D kernels reduce to moments
 (n = 1, 3, 5), written as J_n^k = 4·2^k A^(−n/2) L_{n,k}(m) with m = 4 r r0/A and
 L_{n,k}(m) = ∫₀^{π/2} cos^{2k}θ (1 − m sin²θ)^(−n/2) dθ. Powers of c (not of cos φ) keep
 close pairs free of cancellation, and the complementary parameter m1 = a/A is formed from
-the separation directly (DESIGN.md §6). Near the axis (small m) the closed forms divide by
+the separation directly (docs/numerics.md §6). Near the axis (small m) the closed forms divide by
 m^k; there short polynomials in m are used instead (`elliptic.moment_polynomial`; both
 branches are sanitized: double-where). Under jit every pair pays for both branches.
 
@@ -23,7 +23,7 @@ Kernels (velocity at the target = (1/8π) ∫ kernel · density ds over the meri
 - double layer `Q_{αβ}` (stresslet ring contracted with the source normal), and `R_α`,
   the double layer of the *Cartesian* unit field e_x seen from the target's meridian: with
   it the rigid-body identity is applied to both velocity components (free term and corner
-  angle come out exactly, DESIGN.md §3).
+  angle come out exactly, docs/numerics.md §3).
 """
 
 from fractions import Fraction

@@ -33,13 +33,13 @@ def _safe_sqrt(x):
 def tension(area_ratio, upper_slope=_TENSION_PAPER_UPPER_SLOPE):
     """Cortical tension τ(X) in mN/m: Eq 1 with its C¹ quadratic blend over 1.13 ≤ X < 1.39.
 
-    With X = A_cell/A_cell,0 and x = X − 1 (MODEL.md, "Cortical tension"):
+    With X = A_cell/A_cell,0 and x = X − 1 (docs/model.md §3, "Cortical tension"):
     - X < 1.13: τ = 0.01 + 0.16x;
     - 1.13 ≤ X < 1.39: the quadratic that matches value and slope of both lines at both knots,
       τ = 0.0308 + 0.16(X − 1.13) + c(X − 1.13)², c = (s − 0.16)/(2·0.26);
     - X ≥ 1.39: τ = 0.0516 + s(X − 1.26), s = `upper_slope`.
 
-    The paper (and MODEL.md) give s = 0.545; the reference code uses 0.54506, and MODEL.md's printed
+    The paper (and docs/model.md §3) give s = 0.545; the reference code uses 0.54506, and the printed
     blend 0.7405x² − 0.0325x + 0.0225 is that code's quadratic rounded to four digits. Such a
     quadratic exists exactly because both lines pass through (1.26, 0.0516), the midpoint of the
     window; the coefficients are derived here rather than copied so that the blend is C¹ to
@@ -160,7 +160,7 @@ def latch_transition_area(
     accumulates the contact-area increments weighted by an open switch,
         A_c,trans ← A_c,trans + (1 − s(X))·(A_c − A_c,old),   s(X) = sigmoid((X − 1.26)/width),
     so it tracks A_c while X < 1.26 and freezes once X is a few widths above. The increment form is
-    used instead of a relaxation A ← s·A_old + (1 − s)·A_c (MODEL.md's wording) because the
+    used instead of a relaxation A ← s·A_old + (1 − s)·A_c (docs/model.md §4's wording) because the
     relaxation keeps creeping toward A_c while 1 − s is small but non-zero, by an amount that
     depends on the number of steps (finer steps freeze later, by ~width·ln(steps per width) in X).
     The increment form is a Stieltjes sum ∫(1 − s) dA_c: independent of the step size, and exact
@@ -221,7 +221,7 @@ def bond_threshold(tension_mN_per_m, cell_area_um2, kBT=4.11e-21, kappa_b=1e-18)
     d_thresh = sqrt(k_BT/(4πτ)·ln(1 + τA_cell/(π²κ_b))), evaluated in SI (τ: mN/m = 1e-3 N/m,
     A_cell: µm² = 1e-12 m², energies in J) and returned in µm. It is finite as τ → 0
     (→ sqrt(k_BT·A_cell/(4π³κ_b))). Defaults give 13.3 nm at rest (τ = 0.01 mN/m, A = 226.98 µm²),
-    6.8 nm at τ = 0.0516 and 2.6 nm at τ = 0.5 mN/m (REFERENCE_IMPLEMENTATION.md §5.3).
+    6.8 nm at τ = 0.0516 and 2.6 nm at τ = 0.5 mN/m (docs/model.md §5).
 
     **Arguments:**
     - `tension_mN_per_m`: cortical tension τ (mN/m), τ > −π²κ_b/A_cell.

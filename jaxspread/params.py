@@ -1,4 +1,4 @@
-"""Physical parameters (MODEL.md): defaults, validation and `--set name=value` parsing.
+"""Physical parameters (docs/model.md §8): defaults, validation and `--set name=value` parsing.
 
 `Params` is an immutable `equinox.Module`: a pytree whose leaves are the parameter values, so it
 passes through `jit`, `vmap` (fields holding arrays of a common batch shape) and `grad`. Units are
@@ -16,7 +16,7 @@ import numpy as np
 
 
 class Params(eqx.Module):
-    """Every physical parameter of the model, with its default (MODEL.md; paper equation numbers).
+    """Every physical parameter of the model, with its default (docs/model.md §8; paper equation numbers).
 
     **Fields** (interface units):
     - `d0`: resting cell diameter (µm), 8.5. A_cell,0 = πd0², V0 = πd0³/6.

@@ -3,7 +3,7 @@
 - `gauss_legendre(q)`: ∫₀¹ g(t) dt ≈ Σ w_i g(t_i).
 - `gauss_log(q)`: ∫₀¹ g(t)·(−ln t) dt ≈ Σ w_i g(t_i), exact for polynomials of degree 2q − 1.
   Used to integrate the logarithmic part of the ring Stokeslet analytically on the elements
-  next to a collocation node (the log subtraction of DESIGN.md §3).
+  next to a collocation node (the log subtraction of docs/numerics.md §3).
 """
 
 import functools

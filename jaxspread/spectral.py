@@ -3,7 +3,7 @@
 A segment carries `n + 1` nodes at fixed parameter values θ_j (equispaced). Nodal data of
 even parity across the symmetry axis (z, u_z, f_z) and of odd parity (r, u_r, f_r) are
 represented by trigonometric series whose symmetry matches the reflection of the contour
-across the axis (DESIGN.md §6: "densities reflected across the axis with the right
+across the axis (docs/numerics.md §6: "densities reflected across the axis with the right
 parity"), so interpolation, differentiation and integration are spectrally accurate on a
 smooth curve, including at the poles.
 

@@ -1,4 +1,4 @@
-"""Boundary-integral Stokes solver for an axisymmetric viscous body (DESIGN.md §3, option A).
+"""Boundary-integral Stokes solver for an axisymmetric viscous body (docs/numerics.md §3, option A).
 
 Interior Stokes flow of viscosity µ in a body bounded by a closed contour S (n outward,
 f = σ·n the traction of the inside fluid on its boundary) satisfies, for x0 on S,

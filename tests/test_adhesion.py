@@ -80,7 +80,7 @@ def brute_force_values():
 
 @pytest.mark.parametrize("case", CASES)
 def test_matches_brute_force_2d_quadrature(case, brute_force_values):
-    """Default rule (32 nodes) vs nested adaptive scipy quadrature: error < 1e-9 of |σ| (measured ≤ 8e-11)."""
+    """Default rule (32 nodes) vs nested adaptive scipy quadrature: error < 1e-9 of |σ|."""
     reference = np.array(brute_force_values[case])
     value = np.array(_stress(*case))
     assert np.max(np.abs(value - reference)) < 1e-9 * np.hypot(*reference)
@@ -88,7 +88,7 @@ def test_matches_brute_force_2d_quadrature(case, brute_force_values):
 
 @pytest.mark.parametrize("case", CASES)
 def test_coarse_rule_meets_1e6_target(case, brute_force_values):
-    """Even 24 nodes stay below the 1e-6 relative target (measured ≤ 1e-7)."""
+    """Even 24 nodes stay below the 1e-6 relative target."""
     reference = np.array(brute_force_values[case])
     value = np.array(_stress(*case, n_radial=24))
     assert np.max(np.abs(value - reference)) < 1e-6 * np.hypot(*reference)
@@ -195,7 +195,7 @@ CASES_GRAD = [(3.1, 0.0, 3.0), (3.0, 0.0, 3.0), (2.9, 0.02, 3.0), (0.0, 1.0, 3.0
 
 @pytest.mark.parametrize("case", CASES_GRAD)
 def test_gradients_match_central_differences(case):
-    """jax.jacfwd (and jacrev) of (σ_r, σ_z) wrt (r, z, R_c, D0) vs central differences: 1e-6 of the row scale (measured ≤ 3e-9)."""
+    """jax.jacfwd (and jacrev) of (σ_r, σ_z) wrt (r, z, R_c, D0) vs central differences: 1e-6 of the row scale."""
     def stress(x):
         sr, sz = adhesion_stress(x[0], x[1], x[2], RHO_L, SIGMA_O, x[3])
         return jnp.stack([sr, sz])

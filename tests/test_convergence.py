@@ -1,4 +1,4 @@
-"""Convergence of spreading trajectories: soft → sharp bond rule, and resolution (DESIGN.md §3, §4.6).
+"""Convergence of spreading trajectories: soft → sharp bond rule, and resolution (docs/numerics.md §3, §4.6).
 
 - The discrete model's soft bond rule (`DiscreteContact(bond_width=w)`, b = σ((d_thresh − h)/w))
   converges to the sharp rule (bond when h ≤ d_thresh) as w shrinks, and the default width
@@ -62,7 +62,7 @@ def test_discrete_bond_rule_converges_to_sharp_rule():
 
 
 def test_default_config_is_within_1_percent_of_refined_run():
-    # DESIGN.md §4.6 (Fig 5B's trajectory): the default Config against 2× the elements with ¼ of
+    # docs/numerics.md §4.6 (Fig 5B's trajectory): the default Config against 2× the elements with ¼ of
     # the Courant number, Δt_max and the contact-advance limit, protrusive zipper over 0–200 s, from 10 s on
     # (`benchmarks/trajectory_convergence.py` measures every model).
     model = get_model("protrusive")

@@ -1,37 +1,22 @@
-"""Parameter recovery (issue 4, item 7) and the `jaxspread fit` command line.
+"""Parameter recovery by `fitting.fit`, and the `jaxspread fit` command line.
 
 Data are simulated with the discrete model at known (s0, t0, σ_prot,max) at two ligand densities,
 sampled every 2 s with 3 % multiplicative noise and arbitrary time origins. From a start 30 % off
 in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marquardt fit runs once
-(module fixture); then:
+(module fixture, `slow`); then:
 
 - the fitter did its job: its cost is no higher than the cost at the true parameters and
   onsets, the onsets are recovered within 3 s, and the product s0·σ_prot,max (the protrusive
-  force per unit length of contact line, which the curves fix: notebook 03) within 5 %;
-- item 7 for s0 and σ_prot,max: the fit converges and each lies within 5 % and within two of
-  its reported standard errors of the truth;
-- item 7 for t0: **not met** (strict xfail). At the truth the Gauss–Newton standard errors
-  (central differences ±10 %) are s0 5.6 %, t0 9.8 %, σ_prot,max 6.8 % (correlation s0–σ
-  −0.999): data of this kind place t0 to about ±10 %, not ±5 %. Measured (session 5): s0 0.723
-  ± 0.032 (true 0.7, +3.3 %), σ_prot,max 3063 ± 158 (3200, −4.3 %), t0 56.3 ± 2.6 (50, +12.7 %,
-  2.4 of its standard errors: its error at the fit is half the one at the truth, because one
-  ring more or less at the plateau makes the cost rough on that scale). More cells do not
-  rescue t0: with 8 cells per density sampled every second the standard errors at the truth
-  fall by 4× but the fit stops 3.6 of them away (t0 +25 %) at a cost 3 below the truth's.
-  Nor does a lower density, where t0 is informative (30 with 3000 µm⁻²: standard error 1.9 %
-  at the truth): there the cost is a cliff, because t0 decides whether the protrusion lasts
-  until the next ring bonds (one ring ≈ 4 % of the plateau); along t0 at the true s0, σ_prot,max
-  it jumps from 68 to 127 between t0 = 52.1 and 54.5, and the fit from 30 % off stops with t0
-  where it started (−30 %). Averaging the model and the data over 4 site shifts turns the cliff
-  into a staircase; the fit still stops on a step (t0 −20 %). All in
-  `benchmarks/recovery_design.py` (`--densities 30,3000 --shifts 4 --cells 4 --scan --fit`).
-  The profile likelihood (session 7; `--profile`: s0, σ_prot,max and the onsets re-fitted at
-  each t0, from the truth) settles it without any optimizer from 30 % off: for these data ½χ²
-  at t0 = 35, 38, 42, 46, 50, 54, 60, 65 s is 68.5, 69.2, 67.1, 70.3, 67.4, 67.9, 68.2, 68.3 —
-  flat within Δχ² ≈ 8 from −30 % to +30 % (s0 and σ_prot,max make up for t0), lowest at 42 s.
-  Even 8 cells per density at 30 and 3000 µm⁻² (Gauss–Newton error at the truth 0.8 %) give
-  a profile 95 % interval of about 46.6–53.7 s (±7 %). A 5 % recovery of t0 is out of reach of
-  such data, whatever the fitter.
+  force per unit length of contact line, which the curves fix: notebook 03) within 5 %
+  (strict xfail: the fit stops in a local minimum);
+- s0 and σ_prot,max: the fit converges and each lies within 5 % and within two of its reported
+  standard errors of the truth;
+- t0 to the same 5 %: not met (strict xfail). Data of this kind do not fix t0 to 5 %: s0 and
+  σ_prot,max make up for it, so its profile likelihood is nearly flat over ±30 %
+  (`benchmarks/recovery_design.py --profile` computes it).
+
+The command line: bad options exit with status 2 before any simulation; a fit writes fit.json and
+`--resume` continues it (`slow`: two Levenberg–Marquardt runs, each compiling the Jacobian).
 """
 
 import json
@@ -44,7 +29,7 @@ import pytest
 from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit, write_curves
 from fitting.fit import Objective
 from jaxspread import Config, Params, get_model, make_simulator
-from jaxspread.cli import main
+from jaxspread_cli import main
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
 START = {"s0": 0.7 * 1.3, "t0": 50.0 * 0.7, "sigma_prot_max": 3200.0 * 1.3}
@@ -117,14 +102,16 @@ def test_fit_converges_and_recovers_s0_and_sigma_prot_max(recovery):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 4 item 7 not met for t0: its profile likelihood on these data "
-                   "is flat within Δχ² ≈ 8 over ±30 %; see the module docstring")
+@pytest.mark.xfail(strict=True, reason="t0 is not recovered to 5 %: its profile likelihood on these data is "
+                   "nearly flat over ±30 % (s0 and σ_prot,max make up for it); see the module docstring")
 def test_fit_recovers_t0(recovery):
     _recovered(recovery[2], "t0")
 
 
-def test_fit_cli_rejects_bad_options(tmp_path, capsys, synthetic):
-    _, data = synthetic
+def test_fit_cli_rejects_bad_options(tmp_path, capsys):
+    # The options are checked before anything is simulated, so any valid data file will do.
+    t = np.arange(20.0, 81.0, 2.0)
+    data = CurveSet((Curve("cell_300", 300.0, t, 2.0 * (t - 20.0)),))
     path = tmp_path / "data.csv"
     write_curves(path, data)
     for argv, message in [
@@ -141,6 +128,7 @@ def test_fit_cli_rejects_bad_options(tmp_path, capsys, synthetic):
     assert status == 2
 
 
+@pytest.mark.slow
 def test_fit_json_keys_and_resume(tmp_path, synthetic):
     """Two LM iterations, then --resume continues from the saved state to the same answer."""
     _, data = synthetic

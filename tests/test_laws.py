@@ -15,7 +15,7 @@ A_CELL0 = math.pi * 8.5**2  # 226.98 µm²
 
 
 def _printed_blend(x_ratio):
-    """MODEL.md's printed quadratic 0.7405x² − 0.0325x + 0.0225, x = X − 1."""
+    """The printed quadratic blend of Eq 1, 0.7405x² − 0.0325x + 0.0225, x = X − 1 (docs/model.md)."""
     x = x_ratio - 1.0
     return 0.7405 * x**2 - 0.0325 * x + 0.0225
 
@@ -27,8 +27,8 @@ def _slope(fn, x):
 # --- Eq 1: tension ---------------------------------------------------------------------------
 
 
-def test_tension_outer_branches_match_model_md_lines():
-    """X < 1.13: 0.01 + 0.16(X − 1); X ≥ 1.39: 0.0516 + 0.545(X − 1.26) (MODEL.md, Eq 1)."""
+def test_tension_outer_branches_match_the_printed_lines():
+    """X < 1.13: 0.01 + 0.16(X − 1); X ≥ 1.39: 0.0516 + 0.545(X − 1.26) (docs/model.md, Eq 1)."""
     low = np.array([0.9, 1.0, 1.05, 1.1, 1.129])
     high = np.array([1.39, 1.5, 2.0, 3.0])
     np.testing.assert_allclose(laws.tension(low), 0.01 + 0.16 * (low - 1.0), rtol=0, atol=1e-15)
@@ -38,8 +38,8 @@ def test_tension_outer_branches_match_model_md_lines():
     assert float(laws.tension(1.0)) == pytest.approx(0.01, abs=1e-16)
 
 
-def test_tension_blend_is_model_md_quadratic_to_its_printed_digits():
-    """On [1.13, 1.39] the derived C¹ quadratic is within 1.06e-5 mN/m of MODEL.md's printed blend.
+def test_tension_blend_is_the_printed_quadratic_to_its_digits():
+    """On [1.13, 1.39] the derived C¹ quadratic is within 1.06e-5 mN/m of the printed blend (Eq 1).
 
     1.06e-5 is the printed formula's own mismatch with the line at X = 1.13
     (0.7405·0.13² − 0.0325·0.13 + 0.0225 = 0.03078945 vs 0.0308), i.e. its rounding.
@@ -297,11 +297,12 @@ def test_bond_threshold_units_by_hand():
 
 @pytest.mark.parametrize(
     "tau, x_ratio, nm",
-    # REFERENCE §5.3 numbers (tension, the area ratio at that tension from Eq 1, rounded d_thresh).
+    # The reference implementation's numbers, quoted in docs/model.md §5 (tension, the area ratio
+    # at that tension from Eq 1, rounded d_thresh).
     [(0.01, 1.0, 13.3), (0.0308, 1.13, 8.4), (0.0516, 1.26, 6.8), (0.5, 2.0828, 2.6)],
 )
 def test_bond_threshold_reference_numbers(tau, x_ratio, nm):
-    """d_thresh (nm) matches REFERENCE_IMPLEMENTATION.md §5.3 to its printed digit."""
+    """d_thresh (nm) matches the reference implementation's numbers to their printed digit."""
     d = float(laws.bond_threshold(tau, x_ratio * A_CELL0)) * 1e3
     assert d == pytest.approx(nm, abs=0.05)
 
@@ -353,8 +354,8 @@ def test_effective_site_density_zero_density_has_finite_gradients():
 # --- Params ----------------------------------------------------------------------------------------
 
 
-def test_params_defaults_match_model_md():
-    """Defaults are MODEL.md's: d0 8.5 µm, µ 1660 Pa·s, s0 0.8 µm, 3529 Pa, 66 s, 368.5 Pa, 0.05 µm, ..."""
+def test_params_defaults_match_the_model_description():
+    """Defaults are those of docs/model.md: d0 8.5 µm, µ 1660 Pa·s, s0 0.8 µm, 3529 Pa, 66 s, 368.5 Pa, 0.05 µm, ..."""
     p = Params()
     expected = dict(
         d0=8.5, mu=1660.0, s0=0.8, sigma_prot_max=3529.0, t0=66.0, sigma_o=368.5, D0=0.05,

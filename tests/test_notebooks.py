@@ -32,7 +32,15 @@ def test_notebook_is_stored_without_outputs(path):
     assert not dirty, f"{path.name}: cells {dirty} hold outputs (strip them before committing)"
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+# Each notebook's fast mode still compiles several simulators, gradients or fits (minutes on
+# 2 cores): all but the cheapest are long validation runs (`pytest -m slow`).
+FAST_SUITE = {"04_global_sensitivity"}
+
+
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, id=p.stem, marks=[] if p.stem in FAST_SUITE else [pytest.mark.slow]) for p in NOTEBOOKS],
+)
 def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     # The kernel inherits this process's environment, with the session's XLA cache (conftest.py).
     monkeypatch.setenv("JAXSPREAD_FAST", "1")

@@ -1,4 +1,4 @@
-"""Free viscous drop relaxing from a P_n perturbation, integrated in time (DESIGN.md §4.4)."""
+"""Free viscous drop relaxing from a P_n perturbation, integrated in time (docs/numerics.md §4.4)."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""Boundary-integral Stokes solver against analytic solutions (DESIGN.md §4 items 1–3)."""
+"""Boundary-integral Stokes solver against analytic solutions (docs/numerics.md §4 items 1–3)."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -36,7 +36,7 @@ def test_rigid_translation_and_pressure_give_no_flow():
 
 def test_double_layer_identity():
     # At a smooth point the direct value of the double layer of a constant field is
-    # (1/8π) ∫ T·n dS = −I/2 (DESIGN.md §4 item 1), for both velocity components.
+    # (1/8π) ∫ T·n dS = −I/2 (docs/numerics.md §4 item 1), for both velocity components.
     b, seg, r, z = prolate_drop(32)
     rigid = np.asarray(stokes.operators(b, [(r, z)]).rigid)
     inner = np.arange(1, b.n_points - 1)  # off the axis

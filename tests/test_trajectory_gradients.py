@@ -1,7 +1,12 @@
-"""Gradients of a trajectory loss against central finite differences (float64, DESIGN.md §4.8).
+"""Gradients of a trajectory loss against central finite differences (float64, docs/numerics.md §4.8).
 
 A fixed time step (Courant and contact-advance limits far above it) keeps the time grid identical
 between the perturbed runs, so finite differences see only the parameters' effect.
+
+The fast suite checks forward mode (what the fits use: `fitting.problem` takes `jax.jacfwd`) on a
+short protrusive trajectory at 8 + 4 elements. Reverse and forward mode for every model at 24 + 12
+elements are long validation runs (`slow`): each compiles the simulator, its `jax.grad` and its
+`jax.jacfwd`, minutes on 2 cores.
 """
 
 import jax
@@ -11,9 +16,9 @@ import pytest
 
 from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
 
-def make_loss(model_name, names, base, dt, t_end):
+def make_loss(model_name, names, base, dt, t_end, n_free=24, n_disk=12):
     # Steps well inside the Courant limit of each model, but set by `dt` alone.
-    config = Config(n_free=24, n_disk=12, step=SemiImplicit(courant=1e6), dt_max=dt,
+    config = Config(n_free=n_free, n_disk=n_disk, step=SemiImplicit(courant=1e6), dt_max=dt,
                     contact_advance=1e6,
                     max_steps=int(round(t_end / dt)) + 5)
     run = make_simulator(get_model(model_name), config)
@@ -43,14 +48,10 @@ CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
 ]
 
 
-@pytest.mark.parametrize("model_name, names, base, x0, dt, t_end, rel_step", CASES,
-                         ids=["protrusive", "brownian", "discrete"])
-def test_trajectory_gradients_match_finite_differences(model_name, names, base, x0, dt, t_end, rel_step):
-    loss = jax.jit(make_loss(model_name, names, base, dt, t_end))
-    x0 = jnp.asarray(x0)
-    rev = jax.jit(jax.grad(make_loss(model_name, names, base, dt, t_end)))(x0)
-    fwd = jax.jit(jax.jacfwd(make_loss(model_name, names, base, dt, t_end)))(x0)
-    assert np.all(np.isfinite(rev)) and np.all(np.isfinite(fwd))
+def check_against_finite_differences(loss, gradients, names, x0, rel_step):
+    """Each gradient in `gradients` (label → array) agrees with central differences to 1e-4."""
+    for label, g in gradients.items():
+        assert np.all(np.isfinite(g)), (label, g)
     for i in range(len(names)):
         # Small steps: each step's contact advance has kinks (onset of a dip, a new bond) that a
         # large finite-difference step straddles.
@@ -58,5 +59,25 @@ def test_trajectory_gradients_match_finite_differences(model_name, names, base, 
         e = jnp.zeros_like(x0).at[i].set(h)
         fd = (float(loss(x0 + e)) - float(loss(x0 - e))) / (2 * h)
         scale = max(abs(fd), 1e-8 * abs(float(loss(x0))) / float(x0[i]))
-        assert abs(float(rev[i]) - fd) < 1e-4 * scale, (names[i], float(rev[i]), fd)
-        assert abs(float(fwd[i]) - fd) < 1e-4 * scale, (names[i], float(fwd[i]), fd)
+        for label, g in gradients.items():
+            assert abs(float(g[i]) - fd) < 1e-4 * scale, (label, names[i], float(g[i]), fd)
+
+
+def test_forward_mode_gradient_of_short_trajectory_matches_finite_differences():
+    model_name, names, base, x0, dt, t_end, rel_step = CASES[0]
+    loss = jax.jit(make_loss(model_name, names, base, dt, t_end, n_free=8, n_disk=4))
+    x0 = jnp.asarray(x0)
+    fwd = jax.jit(jax.jacfwd(make_loss(model_name, names, base, dt, t_end, n_free=8, n_disk=4)))(x0)
+    assert np.all(np.abs(np.asarray(fwd)) > 0), fwd  # every parameter moves the loss
+    check_against_finite_differences(loss, {"jacfwd": fwd}, names, x0, rel_step)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model_name, names, base, x0, dt, t_end, rel_step", CASES,
+                         ids=["protrusive", "brownian", "discrete"])
+def test_trajectory_gradients_match_finite_differences(model_name, names, base, x0, dt, t_end, rel_step):
+    loss = jax.jit(make_loss(model_name, names, base, dt, t_end))
+    x0 = jnp.asarray(x0)
+    rev = jax.jit(jax.grad(make_loss(model_name, names, base, dt, t_end)))(x0)
+    fwd = jax.jit(jax.jacfwd(make_loss(model_name, names, base, dt, t_end)))(x0)
+    check_against_finite_differences(loss, {"grad": rev, "jacfwd": fwd}, names, x0, rel_step)

@@ -1,0 +1,74 @@
+"""A short trajectory of every model version at coarse resolution: what must hold at any resolution.
+
+Each version runs once (8 + 4 elements, the first 5 s after contact, default parameters and the
+version's viscosity; ρ_l = 10,000 µm⁻² for the discrete versions, where the rings are dense) and the
+tests read the trajectory: it reaches t_end, conserves volume, the contact line only advances, the
+reported tension is Eq 1 at the reported cell area, and the stresses act as the version says. The
+paper's long runs at fine resolution are in test_models.py and test_convergence.py (`slow`).
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxspread import MODELS, Config, Params, get_model, laws, make_simulator
+
+T_END = 5.0  # s
+T_SAVE = np.linspace(0.0, T_END, 11)
+CONFIG = Config(n_free=8, n_disk=4)
+PROTRUSIVE = {"protrusive", "protrusive-adhesion", "discrete", "discrete-receptor"}  # the paper's table
+
+
+@functools.cache
+def trajectory(name):
+    model = get_model(name)
+    params = Params(mu=model.viscosity, rho_l=10000.0 if model.discrete else 1000.0)
+    traj = jax.jit(make_simulator(model, CONFIG, T_END))(params, jnp.asarray(T_SAVE))
+    return params, jax.tree_util.tree_map(np.asarray, traj)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_short_trajectory_spreads_and_conserves_volume(name):
+    params, traj = trajectory(name)
+    assert int(traj.status) == 0, name  # reached t_end within the step budget
+    assert np.all(np.isfinite(traj.contact_area)) and np.all(np.isfinite(traj.r))
+    # Volume: the flow is incompressible, so the per-step correction only mops up the
+    # discretization error, ~2e-4 at 8 elements (test_models.py bounds it by 1e-4 at 32).
+    assert np.max(np.abs(traj.volume / params.volume0 - 1)) < 1e-3
+    assert np.max(traj.volume_correction) < 1e-3
+    # Contact is irreversible: the contact area never shrinks, and the cell spreads.
+    a = traj.contact_area
+    assert np.all(np.diff(a) >= -1e-9 * a[1:]), a
+    assert a[-1] > 50 * a[0] and a[-1] > 5.0, a  # µm²: from a point contact to several µm²
+    # The cortex: the reported tension is Eq 1 at the reported (apparent) cell area.
+    expected = laws.tension(jnp.asarray(traj.cell_area / params.cell_area0))
+    np.testing.assert_allclose(traj.tension, np.asarray(expected), rtol=1e-10)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_protrusion_acts_only_in_the_protrusive_versions(name):
+    _, traj = trajectory(name)
+    assert set(MODELS) == PROTRUSIVE | {"brownian"}
+    if name in PROTRUSIVE:
+        # Eq 11: the protrusive stress is on from the first contact and grows with the contact.
+        assert np.all(traj.protrusion > 0), traj.protrusion
+        assert traj.protrusion[-1] > traj.protrusion[0]
+    else:
+        assert np.all(traj.protrusion == 0), traj.protrusion
+
+
+def test_brownian_zipper_is_fastest_at_first_contact():
+    # Fig 3B–C: adhesion alone pulls hardest while the contact is smallest.
+    _, traj = trajectory("brownian")
+    rate = np.diff(traj.contact_area) / np.diff(T_SAVE)
+    assert np.argmax(rate) == 0, rate
+
+
+def test_continuum_adhesion_speeds_protrusive_spreading():
+    # Fig 6A: adding the continuum adhesion stress to the protrusive zipper spreads it faster.
+    _, plain = trajectory("protrusive")
+    _, adhesive = trajectory("protrusive-adhesion")
+    assert np.all(adhesive.contact_area[1:] > plain.contact_area[1:])

@@ -186,25 +186,34 @@ def _interrupted(command, out):
     return error(command, kept, EXIT_INTERRUPTED, kind="interrupted")
 
 
-def _cmd_fit(args):
+def _guarded(command, args, work):
+    """Load and check everything, then `work(curves, problem, state, out)` → exit status; every
+    error is one line (2: options, data, folder; 1: the fit failed; 130: Ctrl-C)."""
     try:
         curves = load_curves(args.data)
         problem, state, out = prepare(args, curves)
     except (FitError, DataError, output.OutputError, OSError) as e:
-        return error("fit", e)
-    for s in curves.skipped:
-        print(f"note: skipped line {s.row} ({s.reason})", flush=True)
+        return error(command, e)
     try:
-        result = run_fit(args, problem, state, out)
+        return work(curves, problem, state, out)
     except FitError as e:
-        return error("fit", e)
+        return error(command, e)
     except (RuntimeError, ValueError, MemoryError) as e:  # a simulation or the solver failed
-        return error("fit", f"the fit failed: {e}", EXIT_FAILED)
+        return error(command, f"the fit failed: {e}", EXIT_FAILED)
     except KeyboardInterrupt:
-        return _interrupted("fit", out)
-    print(format_result(result))
-    print(f"wrote {out / 'fit.json'} and {out / 'fit.png'}")
-    return 0 if result.converged else 1
+        return _interrupted(command, out)
+
+
+def _cmd_fit(args):
+    def work(curves, problem, state, out):
+        for s in curves.skipped:
+            print(f"note: skipped line {s.row} ({s.reason})", flush=True)
+        result = run_fit(args, problem, state, out)
+        print(format_result(result))
+        print(f"wrote {out / 'fit.json'} and {out / 'fit.png'}")
+        return 0 if result.converged else 1
+
+    return _guarded("fit", args, work)
 
 
 def _add_common(p):
@@ -252,12 +261,8 @@ def _cmd_demo(args):
 
     t_start = time.perf_counter()
     args.data = example_data_path()
-    try:
-        curves = load_curves(args.data)
-        problem, state, out = prepare(args, curves)
-    except (FitError, DataError, output.OutputError, OSError) as e:
-        return error("demo", e)
-    try:
+
+    def work(curves, problem, state, out):
         print(f"bundled example data (synthetic, see README): {len(curves)} cells at densities "
               f"{', '.join(f'{d:g}' for d in curves.densities)} µm⁻²\n")
         sigmoids = fit_sigmoids(curves)
@@ -265,17 +270,13 @@ def _cmd_demo(args):
         print(format_table(summarize(curves, sigmoids)) + "\n")
         plot_summary(curves, sigmoids, out / "summary.png")
         result = run_fit(args, problem, state, out)
-    except FitError as e:
-        return error("demo", e)
-    except (RuntimeError, ValueError, MemoryError) as e:  # a simulation or the solver failed
-        return error("demo", f"the fit failed: {e}", EXIT_FAILED)
-    except KeyboardInterrupt:
-        return _interrupted("demo", out)
-    truth = {n: getattr(Params(), n) for n in result.names}
-    print("\nfit (truth: the population median the synthetic cells were drawn around)")
-    print(format_result(result, truth))
-    print(f"\nwrote {out}/summary.png, fit.json, fit.png in {time.perf_counter() - t_start:.0f} s")
-    return 0 if result.converged else 1
+        truth = {n: getattr(Params(), n) for n in result.names}
+        print("\nfit (truth: the population median the synthetic cells were drawn around)")
+        print(format_result(result, truth))
+        print(f"\nwrote {out}/summary.png, fit.json, fit.png in {time.perf_counter() - t_start:.0f} s")
+        return 0 if result.converged else 1
+
+    return _guarded("demo", args, work)
 
 
 def add_demo(subparsers):

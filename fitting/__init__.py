@@ -21,6 +21,7 @@ from .fit import profile_likelihood as profile_likelihood
 from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
 from .metrics import summarize as summarize
+from .plots import plot_fit as plot_fit
 from .problem import ErrorModel as ErrorModel
 from .problem import FiniteDifferences as FiniteDifferences
 from .problem import FitProblem as FitProblem

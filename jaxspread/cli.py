@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from . import output, plotting
-from .params import Params, _RANGES, _describe_range, names, params_from_strings
+from .params import FIELDS, Params, names, params_from_strings
 from .timeloop import MAX_ELEMENTS, MAX_RUN_STEPS, step_budget
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -80,37 +80,14 @@ def add_set_option(parser, extra=""):
 # ---------------------------------------------------------------------------------------------
 
 
-def _meanings():
-    """One-line meaning of each field: the start of its item in the `Params` docstring, up to
-    its unit (the docstring is where params.py states the meanings)."""
-    items, current = {}, None
-    for line in (Params.__doc__ or "").splitlines():
-        text = line.strip()
-        if text.startswith("- `") and "`:" in text:
-            current, _, rest = text[3:].partition("`:")
-            items[current] = rest.strip()
-        elif current is not None and text and not text.startswith("**"):
-            items[current] += " " + text
-        else:
-            current = None
-    meanings = {}
-    for name, text in items.items():
-        unit = _RANGES[name][3]
-        cuts = [text.find(f" ({unit})")] if unit and f" ({unit})" in text else []
-        cuts = cuts or [i for i in (text.find(" ("), text.find(": ")) if i > 0] or [len(text)]
-        meanings[name] = text[:min(cuts)].strip().rstrip(",.")
-    return meanings
-
-
 def param_rows():
     """(name, unit, default, allowed range, meaning) for every `Params` field, in order."""
-    defaults, meanings = Params(), _meanings()
+    defaults = Params()
     rows = []
     for name in names():
-        lower, inclusive, upper, unit = _RANGES[name]
-        allowed = _describe_range(lower, inclusive, upper, "")
-        unit = "" if unit.startswith("(") else unit  # a description, not a unit
-        rows.append((name, unit or "1", f"{getattr(defaults, name):g}", allowed, meanings.get(name, "")))
+        field = FIELDS[name]
+        unit = "" if field.unit.startswith("(") else field.unit  # a description, not a unit
+        rows.append((name, unit or "1", f"{getattr(defaults, name):g}", field.allowed(with_unit=False), field.meaning))
     return rows
 
 

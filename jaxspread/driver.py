@@ -10,6 +10,8 @@ one `vmap`, its members split over a 1-D device mesh (`batch.batch_mesh`).
 For differentiation, use the pure `make_simulator` (a fixed-length `lax.scan`) instead.
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -103,6 +105,10 @@ def simulate(params, model, t_save, config: Config = Config(), *, devices=None):
     """
     model, t_save, n = check(params, model, t_save, config)
     cap = config.max_steps if config.max_steps is not None else _CAP_FACTOR * step_budget(config, t_save[-1])
+    every = config.progress
+    # The budget and the progress interval act here, between chunks: keep them out of the
+    # compiled functions' static arguments, so that changing them does not recompile.
+    config = dataclasses.replace(config, max_steps=None, progress=0)
     params, t_dev, n_pad = _place(params, t_save, n, devices)
     carry = _start(model, config, params, t_dev)
     steps, shown = 0, 0
@@ -111,8 +117,8 @@ def simulate(params, model, t_save, config: Config = Config(), *, devices=None):
             carry, active = _chunk(model, config, params, t_dev, carry)
             steps += CHUNK
             active = np.asarray(active)
-            if config.progress and steps // config.progress > shown:
-                shown = steps // config.progress
+            if every and steps // every > shown:
+                shown = steps // every
                 _print_progress(carry[0], active)
             if not active.any() or steps >= cap:
                 break

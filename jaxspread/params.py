@@ -132,9 +132,6 @@ FIELDS = {
 checks, and what a parameter table shows). `site_shift`'s unit is a description in parentheses."""
 assert tuple(FIELDS) == names(), "FIELDS must list every Params field, in order"
 
-# (lower bound, lower bound inclusive, upper bound, unit) of each field: `FIELDS` as tuples (cli.py reads it).
-_RANGES = {name: (f.lower, f.lower_inclusive, f.upper, f.unit) for name, f in FIELDS.items()}
-
 
 def _describe_range(lower, inclusive, upper, unit):
     bracket = "[" if inclusive else "("

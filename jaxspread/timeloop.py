@@ -58,7 +58,7 @@ _MESSAGES = {
     Status.NONFINITE: "non-finite values in a step, even at 1/256 of its size",
     Status.INVALID_CONTOUR: "invalid contour (a node left the half-plane or sank below the substrate), "
                             "even at 1/256 of the step",
-    Status.MAX_STEPS: "the step budget ran out before the last save time (Config.max_steps)",
+    Status.MAX_STEPS: "the step budget ran out before the last save time",
     Status.RING_WINDOW: "bonds reached the edge of the discrete contact rule's ring window "
                         "(DiscreteContact.window)",
     Status.INTERRUPTED: "interrupted",

@@ -115,13 +115,11 @@ def add_params(subparsers):
 
 
 def progress_every(config, t_end):
-    """Steps between progress lines: about `PROGRESS_LINES` per run, rounded up to `CHUNK` × a
-    power of two (the library prints between chunks; `Config` is static, so few distinct values
-    let runs of similar length share a compiled simulator)."""
+    """Steps between progress lines: about `PROGRESS_LINES` per run (the library prints between
+    chunks of `driver.CHUNK` steps, so a line comes at most once a chunk)."""
     from .driver import CHUNK
 
-    wanted = step_budget(config, t_end) / PROGRESS_LINES
-    return CHUNK * 2 ** max(0, math.ceil(math.log2(wanted / CHUNK)))
+    return max(CHUNK, int(step_budget(config, t_end) / PROGRESS_LINES))
 
 
 def default_n_save(t_end):

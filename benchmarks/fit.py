@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from fitting import Curve, CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves
-from fitting.fit import Objective, _start, initial_onsets
+from fitting.fitter import Objective, _start, initial_onsets
 from fitting.solvers import LevenbergMarquardt
 
 

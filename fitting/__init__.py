@@ -3,7 +3,7 @@
 - data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`fitting.data`);
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, `profile_likelihood`, the solvers
-  `LevenbergMarquardt` and `OptaxSolver` (`fitting.problem`, `fitting.fit`, `fitting.solvers`);
+  `LevenbergMarquardt` and `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.solvers`);
 - plots: `plot_fit` (`fitting.plots`); bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
@@ -13,11 +13,11 @@ from .data import DataError as DataError
 from .data import load_curves as load_curves
 from .data import write_curves as write_curves
 from .example import example_data_path as example_data_path
-from .fit import FitResult as FitResult
-from .fit import Profile as Profile
-from .fit import fit as fit
-from .fit import load_result as load_result
-from .fit import profile_likelihood as profile_likelihood
+from .fitter import FitResult as FitResult
+from .fitter import Profile as Profile
+from .fitter import fit as fit
+from .fitter import load_result as load_result
+from .fitter import profile_likelihood as profile_likelihood
 from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
 from .metrics import summarize as summarize

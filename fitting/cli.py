@@ -126,7 +126,7 @@ def run_fit(args, problem, state, out):
     """
     from jaxspread import plotting
 
-    from .fit import fit, profile_likelihood
+    from .fitter import fit, profile_likelihood
     from .plots import plot_fit
     from .solvers import LevenbergMarquardt, OptaxSolver
 

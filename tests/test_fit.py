@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit, write_curves
-from fitting.fit import Objective
+from fitting.fitter import Objective
 from jaxspread import Config, Params, get_model, make_simulator
 from jaxspread_cli import main
 

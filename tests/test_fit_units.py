@@ -132,7 +132,7 @@ def test_levenberg_marquardt_resumes_exactly():
 
 def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(capsys):
     """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h."""
-    from fitting.fit import Objective
+    from fitting.fitter import Objective
 
     problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
     objective = Objective(problem, [0.0] * problem.n_curves, 100)
@@ -167,7 +167,7 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
 
 def test_profile_path_is_the_minimum_over_the_other_unknowns():
     """Profile of ln T in the exponential rise: each point is a 1-parameter least-squares fit."""
-    from fitting.fit import Pinned, _interval, profile_path
+    from fitting.fitter import Pinned, _interval, profile_path
 
     problem = Rise()
     best, _ = LevenbergMarquardt().run(problem, np.log([2.0, 5.0]), progress=False)
@@ -195,9 +195,7 @@ def test_profile_path_is_the_minimum_over_the_other_unknowns():
 
 def test_profile_likelihood_of_a_linear_problem_is_the_gauss_newton_parabola(monkeypatch):
     """`profile_likelihood` end to end on residuals linear in the unknowns (an exact parabola)."""
-    import sys
-
-    fit_module = sys.modules["fitting.fit"]  # the module (`fitting.fit` the attribute is the function)
+    from fitting import fitter as fit_module
     problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
     rng = np.random.default_rng(3)
     n, p = problem.data_mask().size, problem.n_free + problem.n_curves

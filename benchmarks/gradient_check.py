@@ -1,4 +1,4 @@
-"""Trajectory gradients of a contact-area loss against central finite differences (issue 4, item 5).
+"""Trajectory gradients of a contact-area loss against central finite differences.
 
     python benchmarks/gradient_check.py [--model discrete] [--n-free 12] [--dt 0.2] [--t-end 200]
                                         [--quick]

@@ -1,4 +1,4 @@
-"""How well can a recovery experiment identify s0, t0, σ_prot,max? (issue 4, item 7)
+"""How well can a recovery experiment identify s0, t0, σ_prot,max?
 
     python benchmarks/recovery_design.py [--cells 1] [--every 2] [--densities 300,3000]
                                          [--shifts 1] [--scan] [--profile] [--fit] [--quick]

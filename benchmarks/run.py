@@ -1,4 +1,4 @@
-"""Every performance benchmark in one run: a JSON file and a table (issue 6).
+"""Every performance benchmark in one run: a JSON file and a table.
 
 Sections (float64, default `Config()` unless said otherwise; every ratio is measured in this
 run, on this machine):
@@ -20,7 +20,7 @@ run, on this machine):
    member pays all `max_steps` steps: the budget is set to 1.3× the steps one trajectory needs
    (measured first, plain jit), and a member that runs out would show status 3.
 
-Targets (2-core CPU, issue 14): 200 s protrusive trajectory ≤ 1.0 s after compile, discrete and
+Targets (2-core CPU): 200 s protrusive trajectory ≤ 1.0 s after compile, discrete and
 protrusive-adhesion ≤ 1.5 s, Brownian zipper over 400 s ≤ 3 s; compile ≤ 15 s; 16-trajectory vmap
 ≤ 10× one trajectory; gradient for 3 parameters ≤ 3× forward (the better of jacfwd and grad).
 

@@ -14,6 +14,7 @@ field.
 | `discrete-receptor`   | cortex, protrusion                | `DiscreteContact(receptor_limited=True)` | 1660 |
 """
 
+import abc
 from typing import ClassVar
 
 import equinox as eqx
@@ -47,8 +48,9 @@ class Stress(eqx.Module):
 
     local: ClassVar[bool] = False
 
+    @abc.abstractmethod
     def traction(self, seg, r, z, params, frozen: Frozen):
-        raise NotImplementedError
+        """(σ_r, σ_z) at the nodes (r, z) of segment `seg` (Pa), the laws held at `frozen`."""
 
 
 class Cortex(Stress):

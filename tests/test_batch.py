@@ -76,6 +76,7 @@ def sharded_run():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # the subprocess compiles the sharded and the vmapped simulator (minutes on 2 cores)
 def test_sharded_batch_equals_one_device_vmap(sharded_run):
     s = sharded_run
     assert s["devices"] == 4
@@ -87,6 +88,7 @@ def test_sharded_batch_equals_one_device_vmap(sharded_run):
     assert s["max_rel"] < 1e-12
 
 
+@pytest.mark.slow  # the subprocess compiles the sharded and the vmapped simulator (minutes on 2 cores)
 def test_batch_is_split_over_four_devices(sharded_run):
     s = sharded_run
     assert s["spec_is_batch"]
@@ -94,6 +96,7 @@ def test_batch_is_split_over_four_devices(sharded_run):
     assert s["shard_shapes"] == [[1]]
 
 
+@pytest.mark.slow  # the subprocess compiles the sharded and the vmapped simulator (minutes on 2 cores)
 def test_padded_batch_is_stripped_and_unchanged(sharded_run):
     assert sharded_run["three_shape"] == [3, 4]
     assert sharded_run["three_max_rel"] < 1e-12

@@ -1,7 +1,8 @@
 """Every `benchmarks/*.py` script runs in its `--quick` mode (a smoke test at tiny sizes).
 
 A script without `--quick` fails (argparse exits with 2). Each runs in a temporary folder, the
-current directory being the only place a quick run may write to.
+current directory being the only place a quick run may write to. Even at tiny sizes each script
+compiles simulators or gradients (minutes on 2 cores), so all are long runs (`slow`).
 """
 
 import os
@@ -13,15 +14,14 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SCRIPTS = sorted(ROOT.glob("benchmarks/*.py"))
-# Over ~60 s in quick mode on the project's 2-core CPU (simulator and gradient compiles dominate).
-SLOW = {"convergence.py", "figures.py", "fit.py", "gradient_check.py", "recovery_design.py", "run.py",
-        "trajectory.py"}
 
 
-@pytest.mark.parametrize(
-    "script",
-    [pytest.param(s, id=s.name, marks=[pytest.mark.slow] if s.name in SLOW else []) for s in SCRIPTS],
-)
+def test_benchmarks_exist():
+    assert SCRIPTS, f"no scripts in {ROOT / 'benchmarks'}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", SCRIPTS, ids=[s.name for s in SCRIPTS])
 def test_quick(script, tmp_path):
     path = [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}

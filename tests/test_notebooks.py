@@ -3,7 +3,8 @@
 Each notebook asserts on what it computes, so an error here is either a broken cell or a failed
 physical check. Fast mode (`JAXSPREAD_FAST=1`) uses coarse grids, short runs and few samples;
 the kernel is the venv's own `python3`, working in a temporary folder. The notebooks are kept in
-the repository without outputs, which is checked too.
+the repository without outputs, which is checked too (the only notebook check in the fast suite:
+running them is `slow`).
 """
 
 import pathlib
@@ -32,15 +33,10 @@ def test_notebook_is_stored_without_outputs(path):
     assert not dirty, f"{path.name}: cells {dirty} hold outputs (strip them before committing)"
 
 
-# Each notebook's fast mode still compiles several simulators, gradients or fits (minutes on
-# 2 cores): all but the cheapest are long validation runs (`pytest -m slow`).
-FAST_SUITE = {"04_global_sensitivity"}
-
-
-@pytest.mark.parametrize(
-    "path",
-    [pytest.param(p, id=p.stem, marks=[] if p.stem in FAST_SUITE else [pytest.mark.slow]) for p in NOTEBOOKS],
-)
+# Even in fast mode each notebook compiles several simulators, gradients or fits (1.5 to over
+# 10 minutes on 2 cores): long validation runs (`pytest -m slow`).
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     # The kernel inherits this process's environment, with the session's XLA cache (conftest.py).
     monkeypatch.setenv("JAXSPREAD_FAST", "1")

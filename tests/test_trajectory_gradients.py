@@ -36,15 +36,12 @@ CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
     ("protrusive", ("s0", "sigma_prot_max", "mu"), Params(), (0.8, 3529.0, 1660.0), 0.05, 3.0, (1e-5,) * 3),
     ("brownian", ("rho_l", "sigma_o", "D0"), Params(mu=200.0, rho_l=300.0), (300.0, 368.5, 0.05), 0.005, 0.3, (1e-6,) * 3),
     # The sharp bond rule (width 0.2 nm) makes the loss wrinkle on relative scales ~1e-5 in
-    # σ_prot,max and ρ_l: finite differences need steps below that. t0 barely moves a 3 s loss
-    # (∂L/∂t0 ≈ −1e-4 for L ≈ 41), so its step is set by rounding: at 1e-5 the forward and
-    # backward differences already differ by 1.7e-3 (noise; curvature alone gives 2e-4), at 1e-4
-    # rounding and truncation are both ≈ 1e-5 of the derivative.
+    # σ_prot,max and ρ_l: finite differences need steps below that.
     pytest.param(
         "discrete", ("t0", "sigma_prot_max", "rho_l"), Params(), (66.0, 3529.0, 1000.0), 0.05, 3.0, (1e-4, 1e-7, 1e-7),
         marks=pytest.mark.xfail(strict=True, reason=(
-            "with the semi-implicit step ∂L/∂t0 is 1.24 (was ≈ −1e-4); central differences "
-            "wander (1.2358, 1.2353, 1.2394 at relative steps 1e-5, 1e-6, 1e-7) against reverse mode 1.2408"))),
+            "central differences in t0 do not settle (they change by 0.3 % between relative steps "
+            "1e-5 and 1e-7) and stay 0.1–0.4 % from reverse mode, far above the 1e-4 tolerance"))),
 ]
 
 

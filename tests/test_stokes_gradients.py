@@ -3,7 +3,6 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from jaxspread import geometry as geo
 from jaxspread import stokes
@@ -45,27 +44,22 @@ def central(f, x, h):
 X0 = (3.0, 0.2, 0.05)  # contact radius, bump amplitude, tension
 
 
-@pytest.fixture(scope="module")
-def derivatives():
+def test_grad_and_jacfwd_match_finite_differences():
+    # Contact radius (moves the contact line and the disk), a shape parameter, the tension. One
+    # test for the three, so that each pytest-xdist worker does not compile both derivatives.
     grad = jax.jit(jax.grad(as_params, argnums=(0, 1, 2)))(*X0)
     fwd = jax.jit(jax.jacfwd(as_params, argnums=(0, 1, 2)))(*X0)
-    return grad, fwd
+    for arg, h in [(0, 1e-5), (1, 1e-5), (2, 1e-6)]:
 
+        def f(v):
+            x = list(X0)
+            x[arg] = v
+            return float(J(*x))
 
-@pytest.mark.parametrize("arg, h", [(0, 1e-5), (1, 1e-5), (2, 1e-6)])
-def test_grad_and_jacfwd_match_finite_differences(derivatives, arg, h):
-    # Contact radius (moves the contact line and the disk), a shape parameter, the tension.
-    grad, fwd = derivatives
-
-    def f(v):
-        x = list(X0)
-        x[arg] = v
-        return float(J(*x))
-
-    fd = central(f, X0[arg], h)
-    assert np.isfinite(grad[arg]) and np.isfinite(fwd[arg])
-    assert abs(float(grad[arg]) / fd - 1) < 1e-5
-    assert abs(float(fwd[arg]) / fd - 1) < 1e-5
+        fd = central(f, X0[arg], h)
+        assert np.isfinite(grad[arg]) and np.isfinite(fwd[arg]), arg
+        assert abs(float(grad[arg]) / fd - 1) < 1e-5, (arg, float(grad[arg]), fd)
+        assert abs(float(fwd[arg]) / fd - 1) < 1e-5, (arg, float(fwd[arg]), fd)
 
 
 def test_gradient_wrt_node_positions():

@@ -31,7 +31,8 @@ def trajectory(name):
 
 
 @pytest.mark.parametrize("name", list(MODELS))
-def test_short_trajectory_spreads_and_conserves_volume(name):
+def test_short_trajectory(name):
+    """Reaches t_end, conserves volume, only advances, follows Eq 1, protrudes as the version says."""
     params, traj = trajectory(name)
     assert int(traj.status) == 0, name  # reached t_end within the step budget
     assert np.all(np.isfinite(traj.contact_area)) and np.all(np.isfinite(traj.r))
@@ -46,11 +47,7 @@ def test_short_trajectory_spreads_and_conserves_volume(name):
     # The cortex: the reported tension is Eq 1 at the reported (apparent) cell area.
     expected = laws.tension(jnp.asarray(traj.cell_area / params.cell_area0))
     np.testing.assert_allclose(traj.tension, np.asarray(expected), rtol=1e-10)
-
-
-@pytest.mark.parametrize("name", list(MODELS))
-def test_protrusion_acts_only_in_the_protrusive_versions(name):
-    _, traj = trajectory(name)
+    # Protrusion acts only in the protrusive versions.
     assert set(MODELS) == PROTRUSIVE | {"brownian"}
     if name in PROTRUSIVE:
         # Eq 11: the protrusive stress is on from the first contact and grows with the contact.

@@ -5,7 +5,7 @@ default, 24 free-surface and 12 disk elements), on the resting cell of the discr
 independent of the shape: fixed array shapes, fixed iteration counts):
 
 - `diagnostics`: areas, volume, tension (`timeloop._diagnostics`; the step calls it 3×);
-- `traction`: curvatures, normals, cortex + protrusion stress (`timeloop._tractions`);
+- `traction`: curvatures, normals, the model's stresses (`Model.tractions`);
 - `traction Jacobian`: ∂f/∂x of the traction for the semi-implicit step (`stepping`);
 - `kernels`: the ring-kernel table alone (targets × Gauss points of both segments, elliptic
   integrals included), as `stokes.operators` evaluates it;
@@ -64,6 +64,7 @@ def stages(model_name="discrete", n_free=24, n_disk=12, full_steps=200):
     from jaxspread import geometry as geo
     from jaxspread import stepping, stokes
     from jaxspread import timeloop as tl
+    from jaxspread.models import Frozen
 
     model = jaxspread.get_model(model_name)
     params = jaxspread.Params(mu=model.viscosity, contact_radius0=2.0)
@@ -75,10 +76,12 @@ def stages(model_name="discrete", n_free=24, n_disk=12, full_steps=200):
     def diagnostics(r, z):
         return tl._diagnostics(seg, r, z, params)
 
+    memory = model.contact.init(params, r[-1])
+
     def tractions(r, z):
         diag = tl._diagnostics(seg, r, z, params)
-        amp = tl._amplitude(model, params, diag, diag["contact_area"], jnp.ones(()))
-        return tl._tractions(model, seg, params, diag["tension"], amp, r[-1])
+        amp = model.amplitude(params, diag["ratio"], diag["contact_area"], diag["contact_area"], memory)
+        return model.tractions(seg, params, Frozen(diag["tension"], amp, r[-1]))
 
     def traction(r, z):
         spectral, local = tractions(r, z)
@@ -128,10 +131,9 @@ def stages(model_name="discrete", n_free=24, n_disk=12, full_steps=200):
     dt = 0.05 * float(jnp.max(jnp.abs(jnp.concatenate([ur, uz])))) ** -1 * 0.01
     r1, z1 = (r + dt * ur).at[0].set(0.0), (z + dt * uz).at[-1].set(0.0)
     diag = jax.jit(diagnostics)(r, z)
-    memory = model.contact.init(params, r[-1])
 
-    def contact(r1, z1):  # `start` is the free surface before the step: the resting cell
-        return model.contact.update(seg, (r, z), r1, z1, memory, params, diag["tension"], diag["cell_area"])
+    def contact(r1, z1):  # the free surface before the step is the resting cell
+        return model.contact.update(seg, (r, z), (r1, z1), memory, params, diag, dt)
 
     def redistribute(r1, z1):
         return geo.redistribute(seg, r1, z1, end_theta=0.01)

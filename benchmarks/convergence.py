@@ -16,7 +16,7 @@ Error against N (elements on the meridian of the free surface; the contact disk 
   rate by a log-linear fit over 0 ≤ t ≤ 0.8 µa/τ, average of ε = ±0.01): relative error of the rate
   against 20/19 and 35/22. For N > 128 the step is reduced as 0.05·128/N (explicit stability).
 
-Prints a markdown table (ready for the README) and optionally writes JSON.
+Prints a markdown table (as in docs/validation.md §1) and optionally writes JSON.
 
 Usage::
 

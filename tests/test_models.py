@@ -1,4 +1,4 @@
-"""Spreading trajectories against the paper (DESIGN.md §4 items 5–7, 9–12).
+"""Spreading trajectories against the paper (docs/numerics.md §4 items 5–7, 9–12).
 
 Each model runs once per module (batched over parameters with `vmap`) and the tests read the
 trajectories. Resolution: 32 free-surface elements (finer than the default 24).
@@ -56,7 +56,7 @@ def test_protrusive_zipper_is_sigmoidal_and_slows_near_90_s(protrusive):
 
 def test_reference_transition_areas(protrusive):
     # The reference's runs reach A_c ≈ 98.2 µm² at A_cell = 1.26 A_cell,0 and ≈ 119.8 µm² at
-    # 1.39 A_cell,0 (MODEL.md, "Experimental facts"); within 10 %.
+    # 1.39 A_cell,0 (docs/model.md §7, "Experimental facts"); within 10 %.
     ratio = np.asarray(protrusive.cell_area[0]) / Params().cell_area0
     a = np.asarray(protrusive.contact_area[0])
     for x, expected in ((1.26, 98.2), (1.39, 119.8)):
@@ -107,7 +107,7 @@ def test_brownian_equilibrium_rises_with_density(brownian):
     assert np.all(late < 0.01 * final)
 
 
-@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %): Eq 6 is a force sum, not an energy variation; see README")
+@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %): Eq 6 is a force sum, not an energy variation; see docs/validation.md §3")
 def test_brownian_equilibrium_matches_young_dupre(brownian):
     densities, traj = brownian
     p = Params()

@@ -4,7 +4,7 @@
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, `profile_likelihood`, the solvers
   `LevenbergMarquardt` and `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.solvers`);
-- plots: `plot_fit` (`fitting.plots`); bundled synthetic data: `example_data_path` (`fitting.example`).
+- plots: `plot_fit` (`fitting.plots`), `plot_summary` (`fitting.metrics`); bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
 from .data import Curve as Curve
@@ -20,6 +20,7 @@ from .fitter import load_result as load_result
 from .fitter import profile_likelihood as profile_likelihood
 from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
+from .metrics import plot_summary as plot_summary
 from .metrics import summarize as summarize
 from .plots import plot_fit as plot_fit
 from .problem import ErrorModel as ErrorModel

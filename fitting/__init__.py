@@ -4,7 +4,8 @@
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, `profile_likelihood`, the solvers
   `LevenbergMarquardt` and `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.solvers`);
-- plots: `plot_fit` (`fitting.plots`), `plot_summary` (`fitting.metrics`); bundled synthetic data: `example_data_path` (`fitting.example`).
+- plots: `plot_fit` (`fitting.plots`), `plot_summary` (`fitting.metrics`);
+- bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
 from .data import Curve as Curve

@@ -39,7 +39,7 @@ def example_data_path() -> str:
 
 def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progress=True) -> CurveSet:
     """Simulate the example cells (one batch) and sample them like RICM movies."""
-    from jaxspread import Config, Params, simulate
+    from jaxspread import Config, Params, Status, simulate
 
     rng = np.random.default_rng(seed)
     n = len(densities) * cells
@@ -57,7 +57,7 @@ def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progre
     if progress:
         print(f"simulating {n} example cells ...", flush=True)
     traj = simulate(params, "discrete", t_model, Config(n_free=24, n_disk=12))
-    if np.any(traj.status != 0):
+    if np.any(traj.status != Status.OK):
         raise RuntimeError(f"example simulation failed: {traj.message()}")
     areas = np.asarray(traj.contact_area)
     curves = []

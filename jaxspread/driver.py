@@ -21,7 +21,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .batch import BATCH_AXIS, batch_mesh
 from .models import as_model
 from .params import Params, names, validate
-from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, batch_axes, interpolate, require_float64,
+from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, interpolate, over_batch, require_float64,
                        step_budget)
 
 CHUNK = 64  # steps per compiled call: Ctrl-C and progress are handled between calls
@@ -152,14 +152,6 @@ def _global(host, sharding):
     return jax.make_array_from_callback(host.shape, sharding, lambda index: host[index])
 
 
-def _vmapped(fn, params, n_rest):
-    """`fn(params, *rest)` over a batch (axes from `params`; the other arguments all on axis 0)."""
-    axes = batch_axes(params)
-    if all(a is None for a in jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)):
-        return fn
-    return jax.vmap(fn, in_axes=(axes,) + (0,) * n_rest)
-
-
 @eqx.filter_jit
 def _start(model, config, params, t_save):
     """The carry of the chunked loop: (state, last record, values at the save times, reached, correction)."""
@@ -170,7 +162,7 @@ def _start(model, config, params, t_save):
         values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), first), t_save)
         return state, first, values, jnp.zeros(t_save.shape, bool), jnp.zeros(())
 
-    return _vmapped(one, params, 0)(params)
+    return over_batch(one, params)(params)
 
 
 @eqx.filter_jit
@@ -190,7 +182,7 @@ def _chunk(model, config, params, t_save, carry):
         carry = (state, last, values, reached | now, jnp.maximum(correction, jnp.max(ys["correction"])))
         return carry, stepper.active(state, t_end)
 
-    return _vmapped(one, params, 5)(params, *carry)
+    return over_batch(one, params, *(0,) * len(carry))(params, *carry)
 
 
 @eqx.filter_jit
@@ -200,7 +192,7 @@ def _trajectory(model, config, params, t_save, carry):
     def one(params, state, last, values, reached, correction):
         return stepper.trajectory(params, values, reached, state, correction, t_save)
 
-    return _vmapped(one, params, 5)(params, *carry)
+    return over_batch(one, params, *(0,) * len(carry))(params, *carry)
 
 
 def _finish(model, config, params, t_save, carry, n, n_pad, interrupted=False):

@@ -131,10 +131,6 @@ class Config(eqx.Module):
             return int(self.max_steps)
         return step_budget(self, t_end)
 
-    def doubled(self, t_end):
-        """This configuration with twice the budget for `t_end`: the one retry of a traced run."""
-        return eqx.tree_at(lambda c: c.max_steps, self, 2 * self.budget(t_end), is_leaf=lambda x: x is None)
-
 
 # Steps a run needs beyond t_end/Δt_max, per unit of 1/Courant (fast early spreading), at 24
 # free-surface elements; the Courant-limited steps grow in proportion to the element count.
@@ -371,16 +367,23 @@ class Stepper:
         )
 
 
-def batch_axes(params):
-    """`vmap` axes of a `Params`: 0 for fields holding a 1-D array (batch members), None for scalars."""
-    return jax.tree_util.tree_map(lambda v: 0 if jnp.ndim(v) == 1 else None, params)
+def over_batch(fn, params, *rest_axes):
+    """`fn(params, *rest)`, vmapped over a batch `Params` (fields holding 1-D arrays) if it is one.
+
+    The batch axis of each field is 0 if it holds a 1-D array, None (shared) if a scalar; the
+    other arguments' axes are `rest_axes`.
+    """
+    axes = jax.tree_util.tree_map(lambda v: 0 if jnp.ndim(v) == 1 else None, params)
+    if all(a is None for a in jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)):
+        return fn
+    return jax.vmap(fn, in_axes=(axes, *rest_axes))
 
 
 def make_simulator(model, config=Config(), t_end=None):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
     The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
-    needs more reports `Status.MAX_STEPS` (rerun with `config.doubled(t_end)`). `t_save` must be
+    needs more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). `t_save` must be
     sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
     batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n.
     For concrete runs prefer `simulate`, which validates, runs to the end and can be interrupted.
@@ -404,10 +407,7 @@ def make_simulator(model, config=Config(), t_end=None):
         return stepper.trajectory(params, picked, reached, final, jnp.max(ys["correction"]), t_save)
 
     def run(params, t_save):
-        axes = batch_axes(params)
-        if all(a is None for a in jax.tree_util.tree_leaves(axes, is_leaf=lambda x: x is None)):
-            return one(params, t_save)
-        return jax.vmap(one, in_axes=(axes, None))(params, t_save)
+        return over_batch(one, params, None)(params, t_save)
 
     return run
 

@@ -156,8 +156,7 @@ def trajectory_columns(traj, t_save, model):
     Unreached save times are NaN; a batch (leading axis) gives the mean over its members and one
     contact-area column per member.
     """
-    t = np.asarray(traj.t, dtype=float)
-    reached = np.isfinite(t) & (np.abs(t - t_save) <= 1e-9 * (1.0 + np.abs(t_save)))
+    reached = np.isfinite(np.asarray(traj.t, dtype=float))
 
     def col(values):
         values = np.where(reached, np.asarray(values, dtype=float), np.nan)
@@ -187,13 +186,12 @@ def last_state(columns):
     return float(data["time_s"][known[-1]]), float(data["contact_area_um2"][known[-1]])
 
 
-def write_outputs(out, traj, t_save, model, shifts, title):
+def write_outputs(out, traj, t_save, cols, shifts, title):
     """Write the trajectory's files into `out`; returns their names (plots need ≥ 2 saves).
 
-    With shifts, the shapes are those of the first shift (all are in shapes.npz as r_shifts,
-    z_shifts).
+    `cols` are its `trajectory_columns`. With shifts, the shapes are those of the first shift
+    (all are in shapes.npz as r_shifts, z_shifts).
     """
-    cols = trajectory_columns(traj, t_save, model)
     n = len(cols[0][1])
     output.write_csv(out / "trajectory.csv", cols)
     r, z = np.asarray(traj.r), np.asarray(traj.z)
@@ -265,8 +263,9 @@ def _cmd_simulate(args):
         return error("simulate", f"the run failed: {e}", EXIT_FAILED)
     wall = time.perf_counter() - t0
     title = f"{model.name}, ρ_l = {float(np.max(params.rho_l)):g} µm⁻²" if model.uses_density else model.name
-    files = write_outputs(out, traj, t_save, model, shifts, title)
-    t_last, area_last = last_state(trajectory_columns(traj, t_save, model))
+    cols = trajectory_columns(traj, t_save, model)
+    files = write_outputs(out, traj, t_save, cols, shifts, title)
+    t_last, area_last = last_state(cols)
     status = Status(int(np.max(traj.status)))
     steps = np.asarray(traj.steps)
     summary = {

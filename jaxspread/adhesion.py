@@ -185,6 +185,41 @@ def infinite_plane_stress(z, rho_l, sigma_o, D0):
     return -2.0 * jnp.pi * sigma_o * rho_l * (D0**4 / (3.0 * h**2) - D0**7 / (6.0 * h**5))
 
 
+def interaction_energy(z, rho_l, sigma_o, D0):
+    """Interaction energy per membrane area with the whole ligand plane, W(h) and W′(h) (Pa·µm, Pa).
+
+    W(h) = 2πσ_oρ_l[D0⁷/(24h⁴) − D0⁴/(3h)] at h = z + D0 above the ligand plane: the potential
+    whose gradient is the infinite-plane stress, −W′(h) = `infinite_plane_stress`, with its
+    minimum W(D0) = −γ at contact (`adhesion_energy_density`). Used by the energy-consistent
+    adhesion traction (`models.AdhesionEnergy`).
+
+    **Returns:** `(W, dW/dh)` in Pa·µm and Pa, the shape of `z`.
+    """
+    h = jnp.asarray(z) + D0
+    scale = 2.0 * jnp.pi * sigma_o * rho_l
+    w = scale * (D0**7 / (24.0 * h**4) - D0**4 / (3.0 * h))
+    dw = scale * (D0**4 / (3.0 * h**2) - D0**7 / (6.0 * h**5))
+    return w, dw
+
+
+CAP_ONSET = 0.95  # `capped_energy` leaves W unchanged down to this fraction of its limit
+
+
+def capped_energy(w, dw, limit):
+    """W and W′ with −W capped smoothly at `limit` (> 0, Pa·µm): the potential of `AdhesionEnergy`.
+
+    −W_c = f(−W/L)·L with f(x) = x for x ≤ 1 − β, the C¹ quadratic x − (x − 1 + β)²/(4β) up to
+    1 + β, and 1 above (β = 1 − `CAP_ONSET` = 0.05): W is exact where −W ≤ 0.95L, and W_c′ is
+    f′·W′ (the chain rule), so the traction stays the exact variation of the capped energy.
+    """
+    beta = 1.0 - CAP_ONSET
+    x = -w / limit
+    u = jnp.clip(x - (1.0 - beta), 0.0, 2.0 * beta)
+    value = jnp.where(x < 1.0 + beta, x - u * u / (4.0 * beta), 1.0)
+    slope = jnp.where(x < 1.0 + beta, 1.0 - u / (2.0 * beta), 0.0)
+    return -value * limit, slope * dw
+
+
 def adhesion_energy_density(rho_l, sigma_o, D0):
     """Adhesion energy γ = (7π/12)σ_oρ_lD0³ in µJ/m² (Pa·µm): the work of Eq 6 from h = ∞ to D0."""
     return 7.0 * jnp.pi / 12.0 * sigma_o * rho_l * D0**3

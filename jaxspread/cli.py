@@ -75,6 +75,30 @@ def add_set_option(parser, extra=""):
                         help=SET_HELP + extra)
 
 
+ADHESION_HELP = ("continuum adhesion of brownian and protrusive-adhesion: the paper's force sum "
+                 "(Eq 6; force, the default) or the energy-consistent traction that satisfies "
+                 "Young–Dupré (energy; docs/model.md §5)")
+
+
+def add_adhesion_option(parser):
+    """`--adhesion {force,energy}` (the continuum adhesion form)."""
+    from .models import ADHESION_FORMS
+
+    parser.add_argument("--adhesion", choices=tuple(ADHESION_FORMS), default=None, help=ADHESION_HELP)
+
+
+def model_from_args(name, adhesion=None, **options):
+    """The model `name` with `--adhesion` (a `ValueError` where the model has no continuum adhesion)."""
+    from .models import get_model
+
+    if adhesion is not None:
+        if get_model(name).discrete or not get_model(name).uses_density:
+            raise ValueError(f"--adhesion applies to the models with continuum adhesion "
+                             f"(brownian, protrusive-adhesion), not {name!r}")
+        options["adhesion"] = adhesion
+    return get_model(name, **options)
+
+
 # ---------------------------------------------------------------------------------------------
 # `jaxspread params`
 # ---------------------------------------------------------------------------------------------
@@ -229,10 +253,10 @@ def _run(params, model, t_save, config):
 
 
 def _cmd_simulate(args):
-    from . import Config, Status, get_model
+    from . import Config, Status
 
-    model = get_model(args.model)
     try:
+        model = model_from_args(args.model, args.adhesion)
         params = simulation_params(model, args.set, args.density, args.shifts)
         n_free = args.n_free or Config().n_free
         config = Config(n_free=n_free, n_disk=args.n_disk or max(n_free // 2, 4),
@@ -326,6 +350,7 @@ def add_simulate(subparsers):
         "interrupted (what was computed is written in both cases), 2 for bad options.",
     )
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
+    add_adhesion_option(p)
     add_set_option(p, "; µ defaults to the model's viscosity")
     p.add_argument("--density", type=float, metavar="RHO",
                    help="ligand density ρ_l (µm⁻²; same as --set rho_l=RHO; default 1000)")

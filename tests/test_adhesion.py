@@ -244,3 +244,62 @@ def test_linear_in_density_and_scale():
     base = np.array(_stress(3.2, 0.05, 3.0))
     doubled = np.array(adhesion_stress(3.2, 0.05, 3.0, 3 * RHO_L, 2 * SIGMA_O, D0))
     np.testing.assert_allclose(doubled, 6 * base, rtol=1e-14)
+
+
+# --- the energy-consistent form (models.AdhesionEnergy) ------------------------------------------
+
+
+def test_interaction_energy_is_the_potential_of_the_plane_stress():
+    # −W′(h) is the infinite-plane stress of Eq 6 and W(D0) = −γ (closed forms of adhesion.py).
+    z = jnp.linspace(0.0, 0.5, 11)
+    w, dw = adhesion.interaction_energy(z, RHO_L, SIGMA_O, D0)
+    assert np.allclose(-np.asarray(dw), np.asarray(infinite_plane_stress(z, RHO_L, SIGMA_O, D0)), rtol=1e-13)
+    numeric = jax.vmap(jax.grad(lambda zz: adhesion.interaction_energy(zz, RHO_L, SIGMA_O, D0)[0]))(z)
+    assert np.allclose(np.asarray(numeric), np.asarray(dw), rtol=1e-12)
+    assert float(w[0]) == pytest.approx(-float(adhesion_energy_density(RHO_L, SIGMA_O, D0)), rel=1e-14)
+
+
+@pytest.mark.parametrize("tension", [1.0, 0.01])
+def test_energy_form_traction_is_the_variation_of_the_adhesion_energy(tension):
+    # For a normal displacement ε·g·n vanishing at the contact line, dE/dε of E = ∫W(h) dA equals
+    # −∫ f·n g dA: the traction is −δE/δx (W′n_z + W(κ_m + κ_a) along the normal). At τ = 1 mN/m
+    # the potential is W itself (γ = 84 µJ/m² is far below the cap); at 0.01 mN/m it is capped
+    # at −0.9τ near the contact line, and the traction is the variation of the capped energy.
+    # The discretization error of this identity is 1e-4, 3e-6, 7e-8 at 12, 24, 48 elements for W,
+    # and 4e-5, 3e-6, 2e-9 at 24, 48, 96 for the capped W (C¹ only): 1e-5 at 48 bounds both.
+    from jaxspread import AdhesionEnergy, Params, geometry as geo
+    from jaxspread.models import Frozen
+    from jaxspread.stokes import SubstrateBoundary
+
+    seg = SubstrateBoundary(48, 24).segments[0]
+    r, z = geo.cap_nodes(seg.basis, 4.5, 2.0)
+    z = z + 0.02  # membrane 20 nm above the contact plane everywhere: all terms matter
+    params = Params(rho_l=RHO_L, sigma_o=SIGMA_O, D0=D0)
+    theta = jnp.asarray(seg.basis.theta)
+    g = jnp.sin(theta) ** 2 * jnp.cos(theta)  # 0 at the contact line (θ = 0) and at the pole (π/2)
+    nr, nz = geo.node_normals(seg, r, z)
+    limit = 0.9 * 1000.0 * tension  # (1 − floor)·τ in Pa·µm
+
+    def energy(eps):
+        rr, zz = r + eps * g * nr, z + eps * g * nz
+        w, dw = adhesion.interaction_energy(zz, RHO_L, SIGMA_O, D0)
+        return geo.surface_integral(seg, rr, zz, adhesion.capped_energy(w, dw, limit)[0])
+
+    fr, fz = AdhesionEnergy().traction(seg, r, z, params, Frozen(tension, 0.0, 2.0))
+    work = geo.surface_integral(seg, r, z, (fr * nr + fz * nz) * g)
+    de = float(jax.grad(energy)(0.0))
+    assert de == pytest.approx(-float(work), rel=1e-5)
+    assert abs(de) > 1e-3 * abs(float(energy(0.0)))  # the check is not trivially 0 = 0
+
+
+def test_capped_energy_is_c1_exact_below_onset_and_floored():
+    w = -jnp.linspace(0.0, 2.0, 2001)
+    dw = jnp.ones_like(w)
+    wc, dwc = adhesion.capped_energy(w, dw, 1.0)
+    below = -w <= adhesion.CAP_ONSET
+    assert np.array_equal(np.asarray(wc)[below], np.asarray(w)[below])
+    assert np.all(np.asarray(wc) >= -1.0) and float(wc[-1]) == -1.0
+    # W_c′ is the chain rule of the cap: d W_c/dW = slope, continuous (C¹).
+    slope = jax.vmap(jax.grad(lambda x: adhesion.capped_energy(x, 1.0, 1.0)[0]))(w)
+    assert np.allclose(np.asarray(slope), np.asarray(dwc), atol=1e-12)
+    assert np.max(np.abs(np.diff(np.asarray(dwc)))) < 0.02

@@ -48,6 +48,7 @@ def _one_line(err):
         (["--set", "s0=-1"], "parameter s0 = -1.0 is outside its allowed range"),
         (["--bounds", "s0=1"], "--bounds 's0=1': expected name=A:B"),
         (["--bond-width", "0.1"], "--bond-width applies to the discrete models"),
+        (["--adhesion", "energy"], "--adhesion applies to the models with continuum adhesion"),
         (["--resume"], "--resume: no "),
     ],
 )

@@ -107,14 +107,39 @@ def test_brownian_equilibrium_rises_with_density(brownian):
     assert np.all(late < 0.01 * final)
 
 
-@pytest.mark.xfail(strict=True, reason="BZ equilibrium is 9–12 % below Young–Dupré (target 2 %): Eq 6 is a force sum, not an energy variation; see docs/validation.md §3")
-def test_brownian_equilibrium_matches_young_dupre(brownian):
-    densities, traj = brownian
+def young_dupre(rho):
     p = Params()
+    gamma = 7 * np.pi / 12 * p.sigma_o * rho * p.D0**3
+    return young_dupre_contact_area(gamma, p.volume0, laws.tension, p.cell_area0)
+
+
+def test_force_form_equilibrium_lies_in_the_band_of_the_resolution_study(brownian):
+    # Eq 6 as a force sum is not an energy variation: benchmarks/adhesion_resolution.py finds its
+    # 400-s areas at 0.879–0.880 (100 µm⁻²), 0.876–0.879 (300) and 0.895–0.904 (1000) of
+    # Young–Dupré at 32–64 elements (contact-line spacing 11 → 2.5 nm), with a corner flow of
+    # 8, 20, 57 nm/s that does not decay (docs/validation.md §3). Here: that band, ±1 %.
+    densities, traj = brownian
+    band = {100.0: (0.869, 0.890), 300.0: (0.866, 0.889), 1000.0: (0.885, 0.914)}
     for rho, a in zip(densities, np.asarray(traj.contact_area[:, -1])):
-        gamma = 7 * np.pi / 12 * p.sigma_o * rho * p.D0**3
-        expected = young_dupre_contact_area(gamma, p.volume0, laws.tension, p.cell_area0)
-        assert abs(a / expected - 1) < 0.02, (rho, a, expected)
+        lo, hi = band[rho]
+        assert lo < a / young_dupre(rho) < hi, (rho, a, young_dupre(rho))
+
+
+@pytest.fixture(scope="module")
+def brownian_energy():
+    densities = (100.0, 300.0)
+    params = [Params(mu=200.0, rho_l=rho) for rho in densities]
+    t_save = np.arange(0.0, 601.0, 4.0)  # to equilibrium: at 400 s A_c still rises by 2e-3 µm²/s
+    return densities, run_batch(get_model("brownian", adhesion="energy"), params, t_save)
+
+
+def test_energy_form_equilibrium_matches_young_dupre(brownian_energy):
+    # The energy-consistent traction satisfies Young–Dupré up to the finite range of the
+    # potential (D0 = 50 nm): within 2 % at 100 and 300 µm⁻² (numerics.md §4 item 7), at rest.
+    densities, traj = brownian_energy
+    for rho, a in zip(densities, np.asarray(traj.contact_area)):
+        assert abs(a[-1] / young_dupre(rho) - 1) < 0.02, (rho, a[-1], young_dupre(rho))
+        assert abs(a[-1] - a[-26]) < 0.005 * a[-1]  # the last 100 s: at rest
 
 
 def test_continuum_adhesion_matters_less_with_protrusion(brownian):

@@ -21,8 +21,8 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .batch import BATCH_AXIS, batch_mesh
 from .models import as_model
 from .params import Params, names, validate
-from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, interpolate, over_batch, require_float64,
-                       step_budget)
+from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, first_pass, interpolate, last_pass, over_batch,
+                       require_float64, step_budget)
 
 CHUNK = 64  # steps per compiled call: Ctrl-C and progress are handled between calls
 _CAP_FACTOR = 8  # with Config.max_steps None, a run stops after this many times `step_budget`
@@ -109,28 +109,44 @@ def simulate(params, model, t_save, config: Config = Config(), *, devices=None):
     # The budget and the progress interval act here, between chunks: keep them out of the
     # compiled functions' static arguments, so that changing them does not recompile.
     config = dataclasses.replace(config, max_steps=None, progress=0)
+    if n is not None and model.passes > 1:
+        # The next pass sets A_trans_ref per member: batched from the start, so no recompile.
+        params = params.replace(A_trans_ref=np.broadcast_to(np.asarray(params.A_trans_ref, float), (n,)))
     params, t_dev, n_pad = _place(params, t_save, n, devices)
-    carry = _start(model, config, params, t_dev)
-    steps, shown = 0, 0
-    try:
-        while True:
-            carry, active = _chunk(model, config, params, t_dev, carry)
-            steps += CHUNK
-            active = np.asarray(active)
-            if every and steps // every > shown:
-                shown = steps // every
-                _print_progress(carry[0], active)
-            if not active.any() or steps >= cap:
-                break
-    except KeyboardInterrupt:
-        raise Interrupted(_finish(model, config, params, t_dev, carry, n, n_pad, interrupted=True)) from None
+    for k in range(model.passes):
+        last = k == model.passes - 1
+        if every and model.passes > 1:
+            print(f"  pass {k + 1} of {model.passes}: " + ("the trajectory" if last else "finding A_c,trans (Eq 11)"),
+                  flush=True)
+        phase, t_end = (last_pass(), t_save[-1]) if last else first_pass(config)
+        carry = _start(model, config, params, t_dev)
+        steps, shown = 0, 0
+        try:
+            while True:
+                carry, active = _chunk(model, config, params, t_dev, carry, phase, jnp.asarray(t_end, dtype=float))
+                steps += CHUNK
+                active = np.asarray(active)
+                if every and steps // every > shown:
+                    shown = steps // every
+                    _print_progress(carry[0], active)
+                if not active.any() or (last and steps >= cap):  # a first pass ends within its Phase
+                    break
+        except KeyboardInterrupt:
+            raise Interrupted(_finish(model, config, params, t_dev, carry, n, n_pad, interrupted=True)) from None
+        if not last:
+            # The next pass divides Eq 11's lower branch by the A_c,trans this one latched.
+            params = params.replace(A_trans_ref=carry[0].area_trans)
     return _finish(model, config, params, t_dev, carry, n, n_pad)
 
 
 def _place(params, t_save, n, devices):
-    """Params and save times on the devices: a batch padded to a multiple of them and split."""
+    """Params and save times on the devices: a batch padded to a multiple of them and split.
+
+    Every field becomes an array, so that the compiled pieces trace parameter values instead of
+    recompiling for each (`eqx.filter_jit` holds Python floats static).
+    """
     if n is None:
-        return params, jnp.asarray(t_save), 0
+        return Params(**{name: jnp.asarray(getattr(params, name), float) for name in names()}), jnp.asarray(t_save), 0
     mesh = batch_mesh(devices)
     n_dev = mesh.devices.size
     padded = -(-n // n_dev) * n_dev
@@ -166,13 +182,13 @@ def _start(model, config, params, t_save):
 
 
 @eqx.filter_jit
-def _chunk(model, config, params, t_save, carry):
-    """`CHUNK` steps; the save times they pass are interpolated and kept."""
+def _chunk(model, config, params, t_save, carry, phase, t_end):
+    """`CHUNK` steps to `t_end` within the limits of `phase` (a `timeloop.Phase`, traced: both
+    passes share one compile); the save times they pass are interpolated and kept."""
     stepper = Stepper(model, config)
-    t_end = t_save[-1]
 
     def one(params, state, last, values, reached, correction):
-        state, ys = stepper.scan(state, params, t_end, CHUNK)
+        state, ys = stepper.scan(state, params, t_end, CHUNK, phase)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), last, ys)
         now_values, now = interpolate(ys, t_save)
         new = now & ~reached
@@ -180,7 +196,7 @@ def _chunk(model, config, params, t_save, carry):
                   for k, v in values.items()}
         last = jax.tree_util.tree_map(lambda a: a[-1], ys)
         carry = (state, last, values, reached | now, jnp.maximum(correction, jnp.max(ys["correction"])))
-        return carry, stepper.active(state, t_end)
+        return carry, stepper.active(state, params, t_end, phase)
 
     return over_batch(one, params, *(0,) * len(carry))(params, *carry)
 

@@ -18,6 +18,7 @@ _X_BLEND_LO = 1.13
 _X_BLEND_HI = 1.39
 
 # Eq 11 constants.
+LATCH_WIDTH = 0.005  # width in X of the latch of A_c,trans (`latch_transition_area`)
 _P_LOW_0 = 0.05
 _P_LOW_1 = 0.3
 _P_MID_0 = 0.35  # = _P_LOW_0 + _P_LOW_1: the two branches meet at A_c = A_c,trans
@@ -152,7 +153,7 @@ def protrusion_fraction(
 
 
 def latch_transition_area(
-    contact_area_trans_old, contact_area, area_ratio, contact_area_old, width=0.005
+    contact_area_trans_old, contact_area, area_ratio, contact_area_old, width=LATCH_WIDTH
 ):
     """Advance the smooth latch for A_c,trans (Eq 11) by one time step; the new value in µm².
 
@@ -182,6 +183,11 @@ def latch_transition_area(
     """
     switch = jax.nn.sigmoid((jnp.asarray(area_ratio) - _X_TRANS) / width)
     return contact_area_trans_old + (1.0 - switch) * (contact_area - contact_area_old)
+
+
+def latch_closed(area_ratio, width=LATCH_WIDTH):
+    """Whether the latch of A_c,trans has frozen: X above 1.26 by ten widths (1 − s < 5e-5)."""
+    return jnp.asarray(area_ratio) > _X_TRANS + 10.0 * width
 
 
 def protrusion_activity(activity, new_bonds, dt, t0):

@@ -37,9 +37,10 @@ class Params(eqx.Module):
       variant (`laws.effective_site_density`), ≥ 1: 4.
     - `A_trans_dA`: the 120 µm² of Eq 11: contact-area excess over A_c,trans at which the protrusion
       saturates (µm²), > 20 (its C¹ blend spans ±20 µm²).
-    - `A_trans_ref`: reference contact area for the lower branch of Eq 11 (µm²), 98.1575:
-      A_c,trans is only known once X reaches 1.26, so a causal simulation needs a fixed area there (the
-      reference's N = 0 table value; `laws.protrusion_fraction(lower_reference_area=...)`).
+    - `A_trans_ref`: the area dividing A_c in Eq 11's lower branch (µm²), 98.1575 (the reference's
+      N = 0 table value). A_c,trans is only known once X reaches 1.26; by default
+      (`Protrusion(lower_reference="consistent")`) this is the guess from which a first pass finds
+      the run's own A_c,trans (the result hardly depends on it); with `"fixed"` it is used as given.
     - `contact_radius0`: initial contact radius of the resting sphere (µm), 0.1276 (the reference's
       start, A_c = 0.0511 µm²).
     - `site_shift`: lateral shift of the discrete ligand rings as a fraction of their spacing,
@@ -122,7 +123,8 @@ FIELDS = {
                                     "", 1.0, True, math.inf),
     "A_trans_dA": FieldInfo("contact-area excess over A_c,trans at which the protrusion saturates (Eq 11)",
                             "µm²", 20.0, False, math.inf),
-    "A_trans_ref": FieldInfo("reference contact area of the lower branch of Eq 11", "µm²",
+    "A_trans_ref": FieldInfo("area dividing A_c in Eq 11's lower branch (a guess of A_c,trans, "
+                             "which a first pass replaces, unless the model's lower_reference is 'fixed')", "µm²",
                              0.0, False, math.inf),
     "contact_radius0": FieldInfo("initial contact radius of the resting sphere", "µm", 0.0, False, math.inf),
     "site_shift": FieldInfo("lateral shift of the discrete ligand rings", "(fraction of the site spacing)",

@@ -188,6 +188,8 @@ class Trajectory(eqx.Module):
       included), `volume` (µm³), `tension` τ (mN/m, Eq 1).
     - `protrusion`: the applied protrusion stress at the leading edge (Pa, Eqs 11, 13).
     - `bound_sites`: the (soft) number of bound rings (discrete models; 0 otherwise).
+    - `transition_area`: A_c,trans (µm², Eq 11), the contact area latched when A_cell reached
+      1.26 A_cell,0 (the last contact area if it never did); per run.
     - `r`, `z` (µm): the free-surface nodes at each save time, pole first.
     - `status`: a `Status` code (0: reached every save time), `fail_time` (s) where it stopped
       otherwise; `steps`: time steps taken (rejected and retried ones included);
@@ -202,6 +204,7 @@ class Trajectory(eqx.Module):
     tension: jax.Array
     protrusion: jax.Array
     bound_sites: jax.Array
+    transition_area: jax.Array
     r: jax.Array
     z: jax.Array
     status: jax.Array
@@ -259,12 +262,40 @@ def _diagnostics(seg, r, z, params):
     }
 
 
+# A first pass (finding A_c,trans) runs to the latch of A_c,trans, at most to this time (s) and
+# within `step_budget(config, LATCH_HORIZON)` steps, whatever the run's end: so a short run is the
+# start of a long one. A cell that has not reached X = 1.31 by then keeps its contact area then.
+LATCH_HORIZON = 200.0
+
+
+class Phase(eqx.Module):
+    """Traced limits of one pass of the time loop (traced, so that the passes share one compile).
+
+    `first`: a pass that ends once A_c,trans has frozen; `step_limit`: steps it may take.
+    """
+
+    first: jax.Array
+    step_limit: jax.Array
+
+
+def first_pass(config):
+    """The `Phase` and end time (s) of a pass that finds A_c,trans (concrete runs)."""
+    return Phase(jnp.asarray(True), jnp.asarray(step_budget(config, LATCH_HORIZON))), LATCH_HORIZON
+
+
+def last_pass(step_limit=MAX_RUN_STEPS + 1):
+    """The `Phase` of the pass that makes the trajectory."""
+    return Phase(jnp.asarray(False), jnp.asarray(step_limit))
+
+
 class Stepper:
     """The time loop of one model version and configuration, as pure functions of one cell.
 
     `start(params)` → (state, first record); `body(state, params, t_end)` → (state, record):
     one step, or a no-op once t_end is reached or the run failed (`lax.cond`); `trajectory`
-    turns the records into a `Trajectory` at the save times.
+    turns the records into a `Trajectory` at the save times. A `Phase` adds a step limit and,
+    for the first pass of a model whose Eq 11 needs its own A_c,trans (`Model.passes`), an end
+    once A_c,trans has frozen (`laws.latch_closed`); the next pass sets `A_trans_ref` to it.
     """
 
     def __init__(self, model, config):
@@ -335,20 +366,26 @@ class Stepper:
         correction = jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)
         return out, self._record(out, params, amplitude, correction)
 
-    def active(self, state, t_end):
-        return (state.status == Status.OK) & (state.t < t_end)
+    def active(self, state, params, t_end, phase=None):
+        """Whether the run goes on: no failure, t < t_end and, for a `Phase`, its limits."""
+        running = (state.status == Status.OK) & (state.t < t_end)
+        if phase is None:
+            return running
+        latched = laws.latch_closed(_diagnostics(self.seg, state.r, state.z, params)["ratio"])
+        return running & (state.steps < phase.step_limit) & ~(phase.first & latched)
 
-    def body(self, state, params, t_end):
+    def body(self, state, params, t_end, phase=None):
         def idle(s_):
             return s_, self._record(s_, params, jnp.zeros(()), jnp.zeros(()))
 
-        return jax.lax.cond(self.active(state, t_end), lambda s_: self.advance(s_, params, t_end), idle, state)
+        return jax.lax.cond(self.active(state, params, t_end, phase),
+                            lambda s_: self.advance(s_, params, t_end), idle, state)
 
-    def scan(self, state, params, t_end, length):
+    def scan(self, state, params, t_end, length, phase=None):
         """`length` steps (`lax.scan`, each step rematerialized in reverse mode if configured)."""
 
         def step(state, _):
-            return self.body(state, params, t_end)
+            return self.body(state, params, t_end, phase)
 
         return jax.lax.scan(jax.checkpoint(step) if self.config.checkpoint else step, state, None, length=length)
 
@@ -362,8 +399,8 @@ class Stepper:
         diag = jax.vmap(lambda r, z: _diagnostics(self.seg, r, z, params))(picked["r"], picked["z"])
         return Trajectory(
             jnp.where(reached, t_save, jnp.nan), diag["contact_area"], picked["r"][:, -1], diag["cell_area"],
-            diag["volume"], diag["tension"], picked["protrusion"], picked["bound_sites"], picked["r"], picked["z"],
-            status, fail_time, final.steps, correction,
+            diag["volume"], diag["tension"], picked["protrusion"], picked["bound_sites"], final.area_trans,
+            picked["r"], picked["z"], status, fail_time, final.steps, correction,
         )
 
 
@@ -382,7 +419,9 @@ def over_batch(fn, params, *rest_axes):
 def make_simulator(model, config=Config(), t_end=None):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
-    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
+    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s), preceded
+    for a model with `passes` = 2 by a first one that finds Eq 11's A_c,trans (`first_pass`; both
+    then scan the longer of the two lengths, the extra steps no-ops); a run that
     needs more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). `t_save` must be
     sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
     batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n.
@@ -400,8 +439,27 @@ def make_simulator(model, config=Config(), t_end=None):
 
     def one(params, t_save):
         t_save = jnp.asarray(t_save, dtype=float)
-        state, first = stepper.start(params)
-        final, ys = stepper.scan(state, params, t_save[-1], max_steps)
+
+        if model.passes == 1:
+            state, first = stepper.start(params)
+            final, ys = stepper.scan(state, params, t_save[-1], max_steps)
+        else:
+            # Two passes as one `lax.scan` (the step is compiled once): the first runs to the latch
+            # of A_c,trans and hands it to the second as A_trans_ref (`Protrusion.lower_reference`).
+            horizon, limit = LATCH_HORIZON, step_budget(config, LATCH_HORIZON)
+            phases = Phase(jnp.array([True, False]), jnp.array([limit, max_steps]))
+            t_ends = jnp.stack([jnp.asarray(horizon, dtype=float), t_save[-1]])
+
+            def run_pass(area_ref, xs):
+                phase, t_end = xs
+                p = params.replace(A_trans_ref=area_ref)
+                state, first = stepper.start(p)
+                final, ys = stepper.scan(state, p, t_end, length, phase)
+                return final.area_trans, (p, final, first, ys)
+
+            length = max(limit, max_steps)
+            _, out = jax.lax.scan(run_pass, jnp.asarray(params.A_trans_ref, dtype=float), (phases, t_ends))
+            params, final, first, ys = jax.tree_util.tree_map(lambda a: a[-1], out)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         picked, reached = interpolate(ys, t_save)
         return stepper.trajectory(params, picked, reached, final, jnp.max(ys["correction"]), t_save)

@@ -69,3 +69,20 @@ def test_continuum_adhesion_speeds_protrusive_spreading():
     _, plain = trajectory("protrusive")
     _, adhesive = trajectory("protrusive-adhesion")
     assert np.all(adhesive.contact_area[1:] > plain.contact_area[1:])
+
+
+def test_eq11_lower_branch_divides_by_the_runs_own_transition_area():
+    # Protrusion(lower_reference="consistent"): the first pass from the guess A_trans_ref latches
+    # A_c,trans, the second divides by it and latches it again. Guesses 20 µm² apart giving one
+    # A_c,trans to 1e-4 (0.01 µm²) bound the slope of guess → latched area by 5e-4, so the run's
+    # latched area equals the one its lower branch used to ~1e-6 µm²: a fixed point. The reference's
+    # fixed 98.16 µm² is 2 % off it. 12 + 6 elements: at 8 + 4 the latched area jumps by ~5e-4
+    # with the guess (contact-line jumps of the coarse curve).
+    from jaxspread import simulate, stack_params
+
+    config, t_save = Config(n_free=12, n_disk=6), np.linspace(0.0, 60.0, 7)
+    first = simulate(stack_params([Params(A_trans_ref=a) for a in (90.0, 110.0)]), "protrusive", t_save, config)
+    assert np.all(first.status == 0), first.message()
+    a = first.transition_area
+    assert abs(a[1] / a[0] - 1) < 1e-4, a
+    assert abs(a[0] / Params().A_trans_ref - 1) > 0.01

@@ -45,6 +45,13 @@ def test_transforms_round_trip_and_packing():
     assert d[1] == pytest.approx((66.0 - 10.0) * (200.0 - 66.0) / 190.0)
 
 
+def test_receptor_density_is_fittable_in_the_receptor_limited_variant():
+    # ρ_R is the project's own parameter of that variant (docs/model.md §5): free like any other.
+    problem = FitProblem(_curves(), "discrete-receptor", ("receptor_density", "s0"))
+    x = problem.pack(problem.start, [0.0, 0.0])
+    assert problem.values(jnp.asarray(x)) == pytest.approx({"receptor_density": 1000.0, "s0": 0.8})
+
+
 @pytest.mark.parametrize("kwargs, message", [
     (dict(free=("rho_l",)), "ligand density"),
     (dict(free=("nope",)), "unknown parameter 'nope'"),

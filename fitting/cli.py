@@ -23,14 +23,14 @@ import time
 import numpy as np
 
 from jaxspread import output
-from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_adhesion_option, add_set_option, elements, error,
+from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_set_option, elements, error,
                            model_from_args, number)
 
 from .data import DataError, load_curves
 
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
-RESUME_OPTIONS = ("data", "model", "adhesion", "free", "set", "bounds", "prior", "shifts", "n_free",
+RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "free", "set", "bounds", "prior", "shifts", "n_free",
                   "bond_width", "solver")
 
 
@@ -61,11 +61,11 @@ def build_problem(args, curves):
     from .problem import FitProblem
 
     try:
-        model = model_from_args(args.model, getattr(args, "adhesion", None))
-        if args.bond_width is not None:
-            if not model.discrete:
-                raise FitError(f"--bond-width applies to the discrete models, not {args.model!r}")
-            model = get_model(args.model, bond_width=args.bond_width)
+        options = {} if args.bond_width is None else {"bond_width": args.bond_width}
+        if args.bond_width is not None and not get_model(args.model).discrete:
+            raise FitError(f"--bond-width applies to the discrete models, not {args.model!r}")
+        model = model_from_args(args.model, getattr(args, "adhesion", None), getattr(args, "lower_reference", None),
+                                **options)
         free = tuple(n.strip() for n in args.free.split(",") if n.strip())
         start = params_from_strings(Params(mu=model.viscosity), args.set)
         try:
@@ -249,7 +249,7 @@ def add_fit(subparsers):
                               "(cell_id, ligand_density_per_um2, time_s, contact_area_um2).")
     p.add_argument("data", metavar="DATA.csv")
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
-    add_adhesion_option(p)
+    add_model_options(p)
     p.add_argument("--out", required=True, metavar="DIR")
     _add_common(p)
     p.set_defaults(handler=_cmd_fit)

@@ -80,22 +80,34 @@ ADHESION_HELP = ("continuum adhesion of brownian and protrusive-adhesion: the pa
                  "Young–Dupré (energy; docs/model.md §5)")
 
 
-def add_adhesion_option(parser):
-    """`--adhesion {force,energy}` (the continuum adhesion form)."""
+LOWER_REFERENCE_HELP = ("the area dividing A_c in Eq 11's lower branch: the run's own A_c,trans "
+                        "(consistent, the paper's, the default) or A_trans_ref as given (fixed, the "
+                        "reference code's; docs/model.md §4)")
+
+
+def add_model_options(parser):
+    """`--adhesion {force,energy}` and `--lower-reference {consistent,fixed}` (model options)."""
     from .models import ADHESION_FORMS
 
     parser.add_argument("--adhesion", choices=tuple(ADHESION_FORMS), default=None, help=ADHESION_HELP)
+    parser.add_argument("--lower-reference", choices=("consistent", "fixed"), default=None,
+                        help=LOWER_REFERENCE_HELP)
 
 
-def model_from_args(name, adhesion=None, **options):
-    """The model `name` with `--adhesion` (a `ValueError` where the model has no continuum adhesion)."""
+def model_from_args(name, adhesion=None, lower_reference=None, **options):
+    """The model `name` with `--adhesion` and `--lower-reference` (`ValueError` where they do not apply)."""
     from .models import get_model
 
+    plain = get_model(name)
     if adhesion is not None:
-        if get_model(name).discrete or not get_model(name).uses_density:
+        if plain.discrete or not plain.uses_density:
             raise ValueError(f"--adhesion applies to the models with continuum adhesion "
                              f"(brownian, protrusive-adhesion), not {name!r}")
         options["adhesion"] = adhesion
+    if lower_reference is not None:
+        if plain.protrusion is None:
+            raise ValueError(f"--lower-reference applies to the models with protrusion, not {name!r}")
+        options["lower_reference"] = lower_reference
     return get_model(name, **options)
 
 
@@ -256,7 +268,7 @@ def _cmd_simulate(args):
     from . import Config, Status
 
     try:
-        model = model_from_args(args.model, args.adhesion)
+        model = model_from_args(args.model, args.adhesion, args.lower_reference)
         params = simulation_params(model, args.set, args.density, args.shifts)
         n_free = args.n_free or Config().n_free
         config = Config(n_free=n_free, n_disk=args.n_disk or max(n_free // 2, 4),
@@ -350,7 +362,7 @@ def add_simulate(subparsers):
         "interrupted (what was computed is written in both cases), 2 for bad options.",
     )
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
-    add_adhesion_option(p)
+    add_model_options(p)
     add_set_option(p, "; µ defaults to the model's viscosity")
     p.add_argument("--density", type=float, metavar="RHO",
                    help="ligand density ρ_l (µm⁻²; same as --set rho_l=RHO; default 1000)")

@@ -15,18 +15,33 @@ node placed at (R_c, 0). Contact is irreversible: θ_c ≥ 0 and R_c never decre
   non-smoothness is the onset max(0, ·) of the advance and the jump of the contact line when a
   detached dip first touches z = 0.
 - `DiscreteContact` (discrete adhesion sites, Eq 12): rings of ligand at radii
-  r_k = (k + shift)·ρ^(−1/2). A site bonds when the free membrane passing over it is within
-  d_thresh (Eq 12) of it; bonds are soft, b_k = S((d_thresh − h_k)/w + ½) with S a C¹ cubic
-  step of compact support (`bond_step`), averaged over the step (h_k varying linearly in time
+  r_k = (k + shift)·ρ^(−1/2). A site bonds when the free membrane comes within d_thresh
+  (Eq 12) of it; bonds are soft, b_k = S((d_thresh − d_k)/w + ½) with S a C¹ cubic
+  step of compact support (`bond_step`), averaged over the step (d_k varying linearly in time
   between its values on the curve before and after the step: `step_averaged_bond`), kept as a
   running maximum B_k (no compounding over steps, docs/numerics.md §3), and the contact radius is the
   soft outermost bound ring R_c = R_c0 + Σ_k Δr_k·(1 − Π_{j≥k}(1 − B_j)). The membrane between
   the old contact line and the new bond is zipped down (re-anchoring).
 
-  The "distance" h_k is the height of the membrane above the site. The contact point itself
-  does not count as advancing membrane: otherwise a site closer than d_thresh to the contact
-  line (site spacing below d_thresh, ρ_l ≳ 5700 µm⁻² at rest) would bond in every step, and
-  spreading would advance one site per time step, i.e. depend on Δt.
+  The distance d_k is the paper's (and the reference code's): the Euclidean distance from the
+  site (r_k, 0) to the closest point of the membrane (`closest_distance`; the height of the
+  membrane over the ring, the earlier rule, is larger by 1/cos ψ for a membrane at angle ψ to
+  the substrate and stays available as `DiscreteContact(distance="height")`). Only rings the
+  membrane passes over are candidates, and where the membrane is at or below the ring (height
+  ≤ 0) d_k is the height. The membrane within a chord d_thresh of the contact point does not
+  count as advancing membrane. The contact point is membrane at distance δ from a ring δ
+  ahead: counted, every ring closer than d_thresh to the contact line (ring spacing below
+  d_thresh: ρ_l ≳ 5700 µm⁻² at rest) would bond in the step after the previous bond whatever
+  the shape, so that spreading advanced one ring per step, i.e. depended on Δt. The exclusion
+  is d_thresh itself because that is the largest chord that never changes the sharp decision
+  d_k < d_thresh for a straight membrane at an angle ψ ≤ 45° to the substrate: a ring whose
+  foot point (at δ cos ψ along the membrane) lies in the exclusion, δ < d_thresh/cos ψ, is
+  within d_thresh of the membrane point at chord d_thresh (δ < 2 d_thresh cos ψ) just as of
+  its foot (δ sin ψ < d_thresh). For 45° < ψ < 90° it is stricter only for
+  2 d_thresh cos ψ < δ < d_thresh/sin ψ, and from ψ = 90° on (membrane rising from, or folding
+  back over, the contact line) no ring ahead bonds through the contact point. Where the
+  foot lies in the exclusion, d_k is the distance to the exclusion's edge, which joins the free
+  minimum continuously, with a continuous derivative (there the free minimum is on the edge).
 """
 
 import abc
@@ -96,6 +111,73 @@ def _radius_root(seg, coeffs, radii, start, steps=4):
         return t - (rt - radii) / jnp.where(jnp.abs(drt) > 1e-12, drt, 1.0)
 
     return jax.lax.stop_gradient(jax.lax.fori_loop(0, steps, body, jax.lax.stop_gradient(start)))
+
+
+def _exclusion_theta(seg, coeffs, exclusion):
+    """θ_ex where the chord from the curve's end (θ = 0, the contact point) first reaches `exclusion` (µm).
+
+    First crossing on the near-contact grid, then bisection and one differentiated Newton step
+    (`_refine_root`: θ_ex carries the derivative by the implicit function rule).
+    """
+    theta = jnp.asarray(_near_contact_grid(seg))
+    r0, z0 = geo.evaluate(seg, coeffs, jnp.zeros((1,)))
+
+    def chord2(t):
+        rt, zt = geo.evaluate(seg, coeffs, t)
+        return (rt - r0) ** 2 + (zt - z0) ** 2
+
+    def f(t):
+        return chord2(jnp.reshape(t, (1,)))[0] - exclusion**2
+
+    past = jax.lax.stop_gradient(chord2(theta) - exclusion**2) >= 0.0
+    i = jnp.clip(jnp.argmax(past), 1, _GRID - 1)  # the first grid point past it (θ = 0 never is)
+    return _refine_root(f, theta[i - 1], theta[i])
+
+
+def closest_distance(seg, coeffs, radii, exclusion, steps=6):
+    """Euclidean distance (µm) from each ring point (r_k, 0) to the membrane curve, off the contact point.
+
+    Minimizes D²(θ) = (r(θ) − r_k)² + z(θ)² over θ ∈ [θ_ex, θ_max], the near-contact part of the
+    curve (`coeffs`; θ = 0 at the contact line) without the membrane within a chord `exclusion`
+    of the contact point (`_exclusion_theta`): start at the grid minimum, then projected Newton
+    on g(θ) = (r − r_k)r′ + z z′ (g′ = r′² + z′² + (r − r_k)r″ + z z″), all without gradient.
+    The derivative then needs no differentiated Newton step: at an interior minimum (g = 0) the
+    derivative of the minimum is D²'s partial derivative at the fixed θ* (envelope theorem: the
+    implicit function rule's term in dθ*/dp is multiplied by g = 0); on the boundary it is the
+    total derivative through θ_ex. The square root is double-where guarded (a membrane through
+    the ring gives 0 with a finite gradient).
+
+    Why an exclusion, and why `DiscreteContact` makes it d_thresh: the module docstring. θ = 0 is
+    also a critical point of D² for any ring (r′ = z′ = 0 at the contact line, where the arc
+    length goes as θ²), which the search must not converge to.
+    """
+    grid = _near_contact_grid(seg)
+    theta = jnp.asarray(grid)
+    t_ex = _exclusion_theta(seg, coeffs, exclusion)
+    fixed_c = jax.lax.stop_gradient(coeffs)
+    fixed_r = jax.lax.stop_gradient(radii)
+    lo = jax.lax.stop_gradient(t_ex)
+    rf, zf = geo.evaluate(seg, fixed_c, theta)
+    grid_d2 = jnp.where(theta[None, :] >= lo, (rf[None, :] - fixed_r[:, None]) ** 2 + (zf**2)[None, :], jnp.inf)
+    start = jnp.maximum(theta[jnp.argmin(grid_d2, axis=1)], lo)
+    # Steps of at most two grid spacings: Newton refines the grid minimum, it does not search.
+    reach = 2.0 * float(grid[1] - grid[0])
+
+    def body(_, t):
+        rt, zt = geo.evaluate(seg, fixed_c, t)
+        r1, z1 = geo.evaluate(seg, fixed_c, t, deriv=1)
+        r2, z2 = geo.evaluate(seg, fixed_c, t, deriv=2)
+        g = (rt - fixed_r) * r1 + zt * z1
+        gp = r1 * r1 + z1 * z1 + (rt - fixed_r) * r2 + zt * z2
+        step = jnp.where(gp > 0.0, g / jnp.where(gp > 0.0, gp, 1.0), 0.0)
+        return jnp.clip(t - jnp.clip(step, -reach, reach), lo, float(grid[-1]))
+
+    t = jax.lax.stop_gradient(jax.lax.fori_loop(0, steps, body, start))
+    t = jnp.where(t <= lo, t_ex, t)  # on the boundary θ_ex carries the derivative
+    rt, zt = geo.evaluate(seg, coeffs, t)
+    d2 = (rt - radii) ** 2 + zt**2
+    positive = d2 > 1e-30
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, d2, 1.0)), 0.0)
 
 
 bond_step = laws.smoothstep  # the soft bond rule's step (compact support: see its docstring)
@@ -203,6 +285,10 @@ class DiscreteContact(ContactRule):
     tested in a step (a site farther out lies higher than d_thresh under any realistic contact
     angle: 1 µm at 1.5° is 26 nm). If the outermost ring of the window starts to bond, the step
     reports it (`update`'s flag; the trajectory's status 4) instead of silently missing sites.
+
+    `distance` is the bond distance: "euclidean" (default; the closest distance of the
+    membrane off the contact point, module docstring) or "height" (the height of the membrane
+    over the ring, the earlier rule, kept for comparison: `benchmarks/bond_distance.py`).
     """
 
     bond_width: float = 2e-4
@@ -211,10 +297,13 @@ class DiscreteContact(ContactRule):
     receptor_limited: bool = eqx.field(static=True, default=False)
     window: float = eqx.field(static=True, default=1.0)
     transient: bool = eqx.field(static=True, default=True)
+    distance: str = eqx.field(static=True, default="euclidean")
 
     discrete: ClassVar[bool] = True
 
     def __check_init__(self):
+        if self.distance not in ("euclidean", "height"):
+            raise ValueError(f'DiscreteContact.distance must be "euclidean" or "height", got {self.distance!r}')
         if not np.all(np.asarray(self.bond_width) > 0):
             raise ValueError(f"bond_width must be > 0 µm, got {self.bond_width}")
         if not (self.max_density > 0 and self.max_radius > 0 and self.window > 0):
@@ -287,6 +376,20 @@ class DiscreteContact(ContactRule):
         height = zt - dzt * (rt - radii) / safe
         return height, fixed <= rmono[-1], rmono, coeffs
 
+    def distances(self, seg, r, z, radii, exclusion):
+        """Bond distance (µm) of each ring to the membrane (r, z), and whether the membrane passes over it.
+
+        `distance = "euclidean"`: `closest_distance` with the membrane within a chord `exclusion`
+        of the contact point left out; where the membrane is at or below the ring (height ≤ 0)
+        the distance is the height. `"height"`: the height over the ring (`_heights`). Also
+        returns the heights, the curve's monotone radii on the near-contact grid and its coefficients.
+        """
+        height, reached, rmono, coeffs = self._heights(seg, r, z, radii)
+        if self.distance == "height":
+            return height, reached, height, rmono, coeffs
+        closest = closest_distance(seg, coeffs, radii, exclusion)
+        return jnp.where(height > 0.0, closest, height), reached, height, rmono, coeffs
+
     def update(self, seg, before, after, memory, params, diag, dt):
         r, z = after
         bonds, clocks = memory
@@ -298,14 +401,15 @@ class DiscreteContact(ContactRule):
         first = jnp.clip(first, 0, self.n_sites - self.n_window)
         radii = jax.lax.dynamic_slice(all_radii, (first,), (self.n_window,))
         old = jax.lax.dynamic_slice(bonds, (first,), (self.n_window,))
-        height, reached, rmono, coeffs = self._heights(seg, r, z, radii)
-        height_start, reached_start, _, _ = self._heights(seg, *before, radii)
         d_thresh = laws.bond_threshold(diag["tension"], diag["cell_area"], params.kBT, params.kappa_b)
+        # The exclusion around the contact point is d_thresh itself (module docstring).
+        dist, reached, _, rmono, coeffs = self.distances(seg, r, z, radii, d_thresh)
+        dist_start, reached_start, _, _, _ = self.distances(seg, *before, radii, d_thresh)
         candidate = reached & (radii > r[-1])
-        # The membrane over a ring moves during the step: the new bond weight is the step's
-        # time average of the soft rule, the height varying linearly from start to end.
-        x1 = (d_thresh - jnp.where(candidate, height, 0.0)) / self.bond_width + 0.5
-        x0 = jnp.where(reached_start, (d_thresh - height_start) / self.bond_width + 0.5, x1)
+        # The membrane near a ring moves during the step: the new bond weight is the step's
+        # time average of the soft rule, the distance varying linearly from start to end.
+        x1 = (d_thresh - jnp.where(candidate, dist, 0.0)) / self.bond_width + 0.5
+        x0 = jnp.where(reached_start, (d_thresh - dist_start) / self.bond_width + 0.5, x1)
         b = jnp.where(candidate, step_averaged_bond(jnp.where(candidate, x0, 0.0), x1), 0.0)
         new_bonds = jax.lax.dynamic_update_slice(bonds, jnp.maximum(old, b), (first,))
         clocks = laws.protrusion_activity(clocks, new_bonds - bonds, dt, params.t0) if self.transient else clocks

@@ -80,6 +80,10 @@ class Protrusion(Stress):
       `A_trans_ref` and the second from the A_c,trans it reached. The map from the guess to the
       latched area has slope ≈ 0.003 (a larger guess slows the early spreading, barely the
       area at X = 1.26), so the second run's latched area equals its A_trans_ref to ~1e-5.
+      Derivatives (`make_simulator`) hold the handed-over A_c,trans fixed: they are those of
+      `"fixed"` at A_trans_ref = A_c,trans. The derivative through the first run's spreading,
+      which would add dA_c,trans/dθ, is not propagated: at 8 + 4 elements it is dominated by
+      the contact line's jumps (1e7 against a finite difference of 67 for ∂ΣA_c/∂s0 over 10 s).
     - `"fixed"` (the reference code's choice): `A_trans_ref` as given (98.1575 µm²), one run.
     """
 

@@ -452,7 +452,8 @@ def make_simulator(model, config=Config(), t_end=None):
 
             def run_pass(area_ref, xs):
                 phase, t_end = xs
-                p = params.replace(A_trans_ref=area_ref)
+                # Gradients hold A_c,trans at the value handed over (see `Protrusion`).
+                p = params.replace(A_trans_ref=jax.lax.stop_gradient(area_ref))
                 state, first = stepper.start(p)
                 final, ys = stepper.scan(state, p, t_end, length, phase)
                 return final.area_trans, (p, final, first, ys)

@@ -21,7 +21,10 @@ def make_loss(model_name, names, base, dt, t_end, n_free=24, n_disk=12):
     config = Config(n_free=n_free, n_disk=n_disk, step=SemiImplicit(courant=1e6), dt_max=dt,
                     contact_advance=1e6,
                     max_steps=int(round(t_end / dt)) + 5)
-    run = make_simulator(get_model(model_name), config)
+    # Eq 11's lower branch over a fixed A_trans_ref: the gradient the consistent default returns
+    # too (it holds its own A_c,trans fixed, `Protrusion`), without its first pass.
+    options = {} if model_name == "brownian" else {"lower_reference": "fixed"}
+    run = make_simulator(get_model(model_name, **options), config)
     t_save = jnp.linspace(0.0, t_end, 4)
 
     def loss(theta):

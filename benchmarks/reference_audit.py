@@ -160,7 +160,8 @@ class AuditProtrusion(jaxspread.Protrusion):
         return params.sigma_prot_max * audit_fraction(ratio, contact_area, area_trans, params)
 
 
-AUDIT_MODEL = jaxspread.Model("protrusive (audit)", (jaxspread.Cortex(), AuditProtrusion()),
+# The lower branch over `A_trans_ref` as given (the audited code's behaviour): row 8 sets it.
+AUDIT_MODEL = jaxspread.Model("protrusive (audit)", (jaxspread.Cortex(), AuditProtrusion(lower_reference="fixed")),
                               jaxspread.ContinuumContact(), 1660.0)
 
 

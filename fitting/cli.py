@@ -30,7 +30,7 @@ from .data import DataError, load_curves
 
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
-RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "free", "set", "bounds", "prior", "shifts", "n_free",
+RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts", "n_free",
                   "bond_width", "solver")
 
 
@@ -65,7 +65,7 @@ def build_problem(args, curves):
         if args.bond_width is not None and not get_model(args.model).discrete:
             raise FitError(f"--bond-width applies to the discrete models, not {args.model!r}")
         model = model_from_args(args.model, getattr(args, "adhesion", None), getattr(args, "lower_reference", None),
-                                **options)
+                                getattr(args, "eq11", None), **options)
         free = tuple(n.strip() for n in args.free.split(",") if n.strip())
         start = params_from_strings(Params(mu=model.viscosity), args.set)
         try:

@@ -92,10 +92,14 @@ def add_model_options(parser):
     parser.add_argument("--adhesion", choices=tuple(ADHESION_FORMS), default=None, help=ADHESION_HELP)
     parser.add_argument("--lower-reference", choices=("consistent", "fixed"), default=None,
                         help=LOWER_REFERENCE_HELP)
+    parser.add_argument("--eq11", choices=("smooth", "reference"), default=None,
+                        help="protrusive and protrusive-adhesion: the paper's smoothed Eq 11 (smooth, the "
+                        "default) or Eq 11 as the reference code's continuum runs evaluate it (reference: "
+                        "sharp, A_trans_ref in both branches; docs/reference_audit.md)")
 
 
-def model_from_args(name, adhesion=None, lower_reference=None, **options):
-    """The model `name` with `--adhesion` and `--lower-reference` (`ValueError` where they do not apply)."""
+def model_from_args(name, adhesion=None, lower_reference=None, eq11=None, **options):
+    """The model `name` with `--adhesion`, `--lower-reference`, `--eq11` (`ValueError` where they do not apply)."""
     from .models import get_model
 
     plain = get_model(name)
@@ -108,6 +112,10 @@ def model_from_args(name, adhesion=None, lower_reference=None, **options):
         if plain.protrusion is None:
             raise ValueError(f"--lower-reference applies to the models with protrusion, not {name!r}")
         options["lower_reference"] = lower_reference
+    if eq11 is not None:
+        if plain.protrusion is None or plain.discrete:
+            raise ValueError(f"--eq11 applies to protrusive and protrusive-adhesion, not {name!r}")
+        options["eq11"] = eq11
     return get_model(name, **options)
 
 
@@ -268,7 +276,7 @@ def _cmd_simulate(args):
     from . import Config, Status
 
     try:
-        model = model_from_args(args.model, args.adhesion, args.lower_reference)
+        model = model_from_args(args.model, args.adhesion, args.lower_reference, args.eq11)
         params = simulation_params(model, args.set, args.density, args.shifts)
         n_free = args.n_free or Config().n_free
         config = Config(n_free=n_free, n_disk=args.n_disk or max(n_free // 2, 4),

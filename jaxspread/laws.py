@@ -152,6 +152,23 @@ def protrusion_fraction(
     return lower + weight * (middle - lower)
 
 
+def protrusion_fraction_sharp(area_ratio, contact_area, contact_area_trans, saturation_area=120.0):
+    """Eq 11 unsmoothed, as the reference code's continuum runs evaluate it (REFERENCE §3.2).
+
+    P = 0.05 + 0.3·A_c/A_c,trans for X < 1.26, else min(0.35 + 0.65·((A_c − A_c,trans)/120)^½, 1),
+    the square root taken as 0 below A_c,trans (where the reference goes complex), P ≤ 1. The
+    reference passes its table value of A_c,trans (98.15754 µm² at N = 0) to both branches. It
+    jumps at X = 1.26 unless A_c equals that value there: for reproducing the authors' figures
+    (docs/reference_audit.md row 7), not for gradients.
+    """
+    x = jnp.asarray(area_ratio)
+    a_c = jnp.asarray(contact_area)
+    a_trans = jnp.maximum(jnp.asarray(contact_area_trans), 1e-12)
+    lower = jnp.minimum(_P_LOW_0 + _P_LOW_1 * a_c / a_trans, 1.0)
+    middle = jnp.minimum(_P_MID_0 + _P_MID_1 * _safe_sqrt((a_c - a_trans) / saturation_area), 1.0)
+    return jnp.where(x < _X_TRANS, lower, middle)
+
+
 def latch_transition_area(
     contact_area_trans_old, contact_area, area_ratio, contact_area_old, width=LATCH_WIDTH
 ):

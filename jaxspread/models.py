@@ -85,13 +85,24 @@ class Protrusion(Stress):
       which would add dA_c,trans/dθ, is not propagated: at 8 + 4 elements it is dominated by
       the contact line's jumps (1e7 against a finite difference of 67 for ∂ΣA_c/∂s0 over 10 s).
     - `"fixed"` (the reference code's choice): `A_trans_ref` as given (98.1575 µm²), one run.
+
+    `eq11` is the law itself: `"smooth"` (default; the paper's smoothed Eq 11,
+    `laws.protrusion_fraction`) or `"reference"`, Eq 11 as the reference code's continuum runs
+    evaluate it (`laws.protrusion_fraction_sharp`: sharp, `A_trans_ref` in both branches; needs
+    `lower_reference="fixed"`), to reproduce the authors' figures.
     """
 
     lower_reference: str = eqx.field(static=True, default="consistent")
+    eq11: str = eqx.field(static=True, default="smooth")
 
     def __check_init__(self):
         if self.lower_reference not in ("consistent", "fixed"):
             raise ValueError(f"Protrusion.lower_reference must be 'consistent' or 'fixed', got {self.lower_reference!r}")
+        if self.eq11 not in ("smooth", "reference"):
+            raise ValueError(f"Protrusion.eq11 must be 'smooth' or 'reference', got {self.eq11!r}")
+        if self.eq11 == "reference" and self.lower_reference != "fixed":
+            raise ValueError("Protrusion(eq11='reference') divides by A_trans_ref in both branches: "
+                             "use lower_reference='fixed'")
 
     @property
     def passes(self):
@@ -105,6 +116,9 @@ class Protrusion(Stress):
 
     def amplitude(self, params, ratio, contact_area, area_trans):
         """σ_prot,max·P(X, A_c, A_c,trans) of Eq 11 (Pa), the lower branch over `A_trans_ref`."""
+        if self.eq11 == "reference":
+            return params.sigma_prot_max * laws.protrusion_fraction_sharp(
+                ratio, contact_area, params.A_trans_ref, params.A_trans_dA)
         fraction = laws.protrusion_fraction(
             ratio, contact_area, area_trans, lower_reference_area=params.A_trans_ref,
             saturation_area=params.A_trans_dA,
@@ -283,31 +297,40 @@ def brownian(adhesion="force"):
     return Model("brownian", (Cortex(), as_adhesion(adhesion)), ContinuumContact(), 200.0)
 
 
-def protrusive(lower_reference="consistent"):
+def _protrusion(lower_reference, eq11):
+    """`Protrusion` of the factories: Eq 11 as the reference codes it implies its fixed lower area."""
+    if eq11 == "reference" and lower_reference is None:
+        lower_reference = "fixed"
+    return Protrusion(lower_reference or "consistent", eq11)
+
+
+def protrusive(lower_reference=None, eq11="smooth"):
     """Protrusive zipper without adhesion stress (Fig 5): contact is still irreversible.
 
     `lower_reference`: the A_c,trans of Eq 11's lower branch (`Protrusion`): this run's own
-    (`"consistent"`) or `Params.A_trans_ref` (`"fixed"`, the reference code's).
+    (`"consistent"`, the default) or `Params.A_trans_ref` (`"fixed"`, the reference code's);
+    `eq11="reference"`: Eq 11 as the reference code evaluates it (then `"fixed"`).
     """
-    return Model("protrusive", (Cortex(), Protrusion(lower_reference)), ContinuumContact(), 1660.0)
+    return Model("protrusive", (Cortex(), _protrusion(lower_reference, eq11)), ContinuumContact(), 1660.0)
 
 
-def protrusive_adhesion(adhesion="force", lower_reference="consistent"):
+def protrusive_adhesion(adhesion="force", lower_reference=None, eq11="smooth"):
     """Protrusive zipper with continuum adhesion (Fig 6); options as for `brownian`, `protrusive`."""
-    return Model("protrusive-adhesion", (Cortex(), Protrusion(lower_reference), as_adhesion(adhesion)),
+    return Model("protrusive-adhesion", (Cortex(), _protrusion(lower_reference, eq11), as_adhesion(adhesion)),
                  ContinuumContact(), 1660.0)
 
 
-def discrete(receptor_limited=False, bond_width=2e-4, max_density=25000.0, lower_reference="consistent"):
+def discrete(receptor_limited=False, bond_width=2e-4, max_density=25000.0, lower_reference=None):
     """Protrusive zipper with discrete adhesion sites (Figs 7, 8); optionally receptor-limited.
 
     `bond_width` (µm) is the width of the soft bond rule; `max_density` (µm⁻²) sizes the ring
     array (static). The lateral shift of the rings is `Params.site_shift`. `lower_reference` as
-    for `protrusive`.
+    for `protrusive` (the reference's discrete runs smooth Eq 11 their own way, REFERENCE §3.2:
+    `eq11="reference"`, its continuum coding, is not offered here).
     """
     contact = DiscreteContact(bond_width=bond_width, max_density=max_density, receptor_limited=receptor_limited)
     name = "discrete-receptor" if receptor_limited else "discrete"
-    return Model(name, (Cortex(), Protrusion(lower_reference)), contact, 1660.0)
+    return Model(name, (Cortex(), _protrusion(lower_reference, "smooth")), contact, 1660.0)
 
 
 MODELS = {

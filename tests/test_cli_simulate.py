@@ -177,6 +177,8 @@ def test_failure_suggests_more_steps_only_for_a_given_budget():
         (["--model", "discrete", "--shifts", "2", "--set", "site_shift=0.5"], "drop --set site_shift"),
         (["--adhesion", "energy"], "--adhesion applies to the models with continuum adhesion"),
         (["--model", "brownian", "--lower-reference", "fixed"], "--lower-reference applies to the models with protrusion"),
+        (["--model", "discrete", "--eq11", "reference"], "--eq11 applies to protrusive and protrusive-adhesion"),
+        (["--eq11", "reference", "--lower-reference", "consistent"], "use lower_reference='fixed'"),
         (["--model", "brownian", "--adhesion", "energy", "--density", "1000"],
          "the energy form of adhesion cannot reach Young–Dupré at rho_l = 1000"),
     ],

@@ -64,3 +64,21 @@ def test_the_discrete_rule_rejects_densities_outside_its_ring_array():
     # density above the array is allowed while the receptors bound it.
     js.DiscreteContact(receptor_limited=True).check(js.Params(rho_l=1e5, receptor_density=1000.0))
     js.ContinuumContact().check(js.Params(rho_l=0.0))
+
+
+def test_eq11_as_the_reference_codes_it():
+    # REFERENCE §3.2 (continuum runs): sharp switch at X = 1.26, the table area in both branches,
+    # P capped at 1; values by hand: 0.05 + 0.3·50/98.15754 and 0.35 + 0.65·(60/120)^½.
+    a_ref = 98.15754
+    assert float(laws.protrusion_fraction_sharp(1.2, 50.0, a_ref)) == pytest.approx(0.05 + 0.3 * 50 / a_ref)
+    assert float(laws.protrusion_fraction_sharp(1.3, a_ref + 60.0, a_ref)) == pytest.approx(0.35 + 0.65 * 0.5**0.5)
+    assert float(laws.protrusion_fraction_sharp(1.3, a_ref - 5.0, a_ref)) == pytest.approx(0.35)
+    assert float(laws.protrusion_fraction_sharp(1.5, a_ref + 500.0, a_ref)) == 1.0
+    model = js.get_model("protrusive", eq11="reference")
+    assert model.passes == 1 and model.protrusion.lower_reference == "fixed"
+    params = js.Params(A_trans_ref=a_ref)
+    # The latched area (third argument) is not used: A_trans_ref is the table value.
+    got = model.protrusion.amplitude(params, 1.3, a_ref + 60.0, 110.0)
+    assert float(got) == pytest.approx(params.sigma_prot_max * (0.35 + 0.65 * 0.5**0.5))
+    with pytest.raises(ValueError, match="lower_reference='fixed'"):
+        js.Protrusion("consistent", "reference")

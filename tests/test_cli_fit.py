@@ -19,6 +19,12 @@ from fitting.cli import STATE_FILE, load_state
 from jaxspread_cli import build_parser, main
 
 
+def interactive_sigint():
+    """In the child: SIGINT as in a terminal. A shell starts background jobs with SIGINT ignored,
+    and Python then keeps ignoring it; a user's Ctrl-C reaches a foreground command."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _curve(density):
     t = np.arange(0.0, 40.0, 2.0)
     return Curve("cell_1", density, t, 60.0 * (1.0 - np.exp(-np.maximum(t - 6.0, 0.0) / 15.0)) + 0.05)
@@ -111,7 +117,7 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
     argv = _fit_argv(data, out, "--max-iter", "50")
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
     proc = subprocess.Popen([sys.executable, "-m", "jaxspread", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=interactive_sigint)
     saved = None
     try:
         for line in proc.stdout:

@@ -30,6 +30,12 @@ PLOTS = ["area.png", "tension_protrusion.png", "shapes.png", "spreading.gif"]
 FILES = ["trajectory.csv", "shapes.npz", "summary.json", *PLOTS]
 
 
+def interactive_sigint():
+    """In the child: SIGINT as in a terminal. A shell starts background jobs with SIGINT ignored,
+    and Python then keeps ignoring it; a user's Ctrl-C reaches a foreground command."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _read_csv(path):
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
@@ -103,7 +109,8 @@ def test_ctrl_c_stops_writes_the_trajectory_so_far_and_exits_130(env, protrusive
     # Same configuration as protrusive_run (the compiled simulator comes from the cache), but a
     # 200 s run: SIGINT once the first progress line is out.
     proc = subprocess.Popen(_command("--model", "protrusive", *TINY, "--t-end", "200", "--out", str(tmp_path)),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=interactive_sigint)
     try:
         for line in proc.stdout:
             if line.startswith("  step"):

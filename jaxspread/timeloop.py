@@ -279,13 +279,13 @@ class Phase(eqx.Module):
 
 
 def first_pass(config):
-    """The `Phase` and end time (s) of a pass that finds A_c,trans (concrete runs)."""
-    return Phase(jnp.asarray(True), jnp.asarray(step_budget(config, LATCH_HORIZON))), LATCH_HORIZON
+    """The `Phase` and end time (s) of a pass that finds A_c,trans (numpy values: concrete anywhere)."""
+    return Phase(np.asarray(True), np.asarray(step_budget(config, LATCH_HORIZON))), LATCH_HORIZON
 
 
 def last_pass(step_limit=MAX_RUN_STEPS + 1):
     """The `Phase` of the pass that makes the trajectory."""
-    return Phase(jnp.asarray(False), jnp.asarray(step_limit))
+    return Phase(np.asarray(False), np.asarray(step_limit))
 
 
 class Stepper:
@@ -446,8 +446,8 @@ def make_simulator(model, config=Config(), t_end=None):
         else:
             # Two passes as one `lax.scan` (the step is compiled once): the first runs to the latch
             # of A_c,trans and hands it to the second as A_trans_ref (`Protrusion.lower_reference`).
-            horizon, limit = LATCH_HORIZON, step_budget(config, LATCH_HORIZON)
-            phases = Phase(jnp.array([True, False]), jnp.array([limit, max_steps]))
+            first_phase, horizon = first_pass(config)
+            phases = jax.tree_util.tree_map(lambda a, b: np.stack([a, b]), first_phase, last_pass(max_steps))
             t_ends = jnp.stack([jnp.asarray(horizon, dtype=float), t_save[-1]])
 
             def run_pass(area_ref, xs):
@@ -458,7 +458,7 @@ def make_simulator(model, config=Config(), t_end=None):
                 final, ys = stepper.scan(state, p, t_end, length, phase)
                 return final.area_trans, (p, final, first, ys)
 
-            length = max(limit, max_steps)
+            length = max(int(first_phase.step_limit), max_steps)
             _, out = jax.lax.scan(run_pass, jnp.asarray(params.A_trans_ref, dtype=float), (phases, t_ends))
             params, final, first, ys = jax.tree_util.tree_map(lambda a: a[-1], out)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)

@@ -2,9 +2,12 @@
 
 - data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`fitting.data`);
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
-- model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, `profile_likelihood`, the solvers
-  `LevenbergMarquardt` and `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.solvers`);
-- plots: `plot_fit` (`fitting.plots`), `plot_summary` (`fitting.metrics`);
+- model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, the global search `MultiStart`,
+  the intervals `Profiles` and `profile_likelihood`, the solvers `LevenbergMarquardt` and
+  `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.search`, `fitting.intervals`,
+  `fitting.solvers`);
+- plots: `plot_fit`, `plot_waterfall`, `plot_profiles` (`fitting.plots`), `plot_summary`
+  (`fitting.metrics`);
 - bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
@@ -15,18 +18,22 @@ from .data import load_curves as load_curves
 from .data import write_curves as write_curves
 from .example import example_data_path as example_data_path
 from .fitter import FitResult as FitResult
-from .fitter import Profile as Profile
 from .fitter import fit as fit
 from .fitter import load_result as load_result
-from .fitter import profile_likelihood as profile_likelihood
+from .intervals import Profile as Profile
+from .intervals import Profiles as Profiles
+from .intervals import profile_likelihood as profile_likelihood
 from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
 from .metrics import plot_summary as plot_summary
 from .metrics import summarize as summarize
 from .plots import plot_fit as plot_fit
+from .plots import plot_profiles as plot_profiles
+from .plots import plot_waterfall as plot_waterfall
 from .problem import ErrorModel as ErrorModel
 from .problem import FiniteDifferences as FiniteDifferences
 from .problem import FitProblem as FitProblem
 from .problem import ForwardMode as ForwardMode
+from .search import MultiStart as MultiStart
 from .solvers import LevenbergMarquardt as LevenbergMarquardt
 from .solvers import OptaxSolver as OptaxSolver

@@ -1,22 +1,19 @@
-"""`fit(problem)`: the model fitted to RICM curves, with Gauss–Newton uncertainties.
+"""`fit(problem)`: the model fitted to RICM curves: global search, local polish, intervals.
 
 Steps:
-1. onsets: each curve's onset starts where the data's half-rise time (sigmoid fit,
-   `fitting.metrics`) matches the model's half-rise at the starting parameters;
-2. step budget: the vmapped simulator runs a fixed-length scan in which every member pays
-   every step (under `vmap`, `lax.cond` becomes a select), so the budget is sized from the runs
-   at the start (`budget_from_steps` of 1.2× their largest step count) and doubled if a trial
-   exhausts it;
-3. optimisation by a solver strategy (`LevenbergMarquardt` by default, `OptaxSolver`);
-4. uncertainty: covariance s²(JᵀJ)⁻¹ of all unknowns at the optimum (Fisher / Gauss–Newton;
-   J from the Jacobian strategy's covariance rule: central differences of ±10 % by default,
-   the mean of the forward differences at +10 % and −10 %, so no extra compilation),
-   with the residual variance s² = Σr²/(n − p) estimated from the data, mapped to interface
-   units by the transforms' derivatives; standard errors and the correlation matrix of the
-   physical parameters are read off it (the onsets are marginalised, not fixed).
+1. global search (`fitting.search.MultiStart`): starts over a box in log space, each simulated
+   (in batches) and given its best onsets; the step budget is `Config.budget` of the grid's end,
+   doubled (and recompiled) whenever a run exhausts it (under `vmap` every member pays every step);
+2. the best few starts polished by a local solver strategy (`LevenbergMarquardt` by default,
+   `OptaxSolver`); a stall is reported as such, never as convergence;
+3. Gauss–Newton uncertainty at the best optimum: covariance s²(JᵀJ)⁻¹ of all unknowns (J from
+   the Jacobian strategy's covariance rule: central differences of ±10 % by default, the mean of
+   the forward differences at +10 % and −10 %, so no extra compilation), with s² = Σr²/(n − p),
+   mapped to interface units; the onsets are marginalised;
+4. 95 % profile-likelihood intervals (`fitting.intervals.Profiles`), the default intervals,
+   with the standard errors flagged where they disagree.
 
-`profile_likelihood(problem, result, name)` re-fits the other unknowns on a grid of one parameter
-(`profile_path`, on one compiled objective with that unknown pinned: `Pinned`).
+`fitting.intervals` (profiles) and `fitting.search` (the global search) build on `Objective`.
 """
 
 from __future__ import annotations
@@ -30,11 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Status, simulate
-from jaxspread.timeloop import budget_from_steps
+from jaxspread import Status
 
-from .metrics import fit_sigmoids
+from .intervals import Profiles
 from .problem import FitProblem
+from .search import MultiStart, Screening, data_half_rise, search_box
 from .solvers import LevenbergMarquardt
 
 __all__ = ["FitResult", "Objective", "Pinned", "Profile", "fit", "load_result", "profile_likelihood", "profile_path"]
@@ -43,8 +40,11 @@ __all__ = ["FitResult", "Objective", "Pinned", "Profile", "fit", "load_result", 
 class Objective:
     """Residuals, Jacobian, cost and gradient of a `FitProblem` (jit-compiled, budget managed).
 
-    `onsets` fixes the simulated time grid (`FitProblem.grid`); `max_steps` is the scan length of
-    the vmapped simulator, doubled (and recompiled) whenever a call exhausts it.
+    `onsets` fixes the simulated time grid (`FitProblem.grid`: it covers every curve for these
+    onsets; pass the earliest onsets of several starts to cover them all); `max_steps` is the
+    scan length of the batched simulator, doubled (and recompiled) whenever a call exhausts it.
+    `areas(U)` simulates m parameter sets at once (one batch, one compiled program per m: the
+    Jacobian's p + 1 rows and the global search's chunks of p + 1 starts share it).
     """
 
     def __init__(self, problem: FitProblem, onsets, max_steps):
@@ -52,21 +52,13 @@ class Objective:
         self.t_grid = jnp.asarray(problem.grid(onsets))
         self.max_steps = int(max_steps)
         self.max_step = np.concatenate([np.full(problem.n_free, 0.3), np.full(problem.n_curves, 10.0)])
-        self._compiled = {}
-        self._called = set()
+        self.dof = problem.n_data - problem.n_free - problem.n_curves
+        self.batch = problem.n_free + 1
+        self._programs, self._shapes = {}, set()
+        t_grid, p = self.t_grid, problem.n_free
 
-    def _build(self):
-        problem, t_grid, p = self.problem, self.t_grid, self.problem.n_free
-        areas = problem.simulator(dataclasses.replace(problem.config, max_steps=self.max_steps))
-
-        def residuals(x):
-            a, aux = areas(x, t_grid)
-            return problem.residuals(x, a, t_grid), aux
-
-        def residuals_and_jacobian(x, step):
-            # ∂A/∂u on the grid, shape (n_densities, n_grid, p), by the problem's strategy.
-            a, da, aux = problem.jacobian.grid_jacobian(
-                lambda u: areas(jnp.concatenate([u, x[p:]]), t_grid), x[:p], step)
+        def chain(x, a, da):
+            """Residuals and their Jacobian from the simulated grid and its sensitivities ∂A/∂u."""
             r = problem.residuals(x, a, t_grid)
 
             def column(da_k, e_k):  # chain rule through the simulated grid (and the priors)
@@ -75,40 +67,86 @@ class Objective:
             j_phys = jax.vmap(column, in_axes=(-1, 0), out_axes=1)(da, jnp.eye(x.shape[0])[:p])
             # The onsets only enter the interpolation: exact and cheap.
             j_onset = jax.jacfwd(lambda o: problem.residuals(jnp.concatenate([x[:p], o]), a, t_grid))(x[p:])
-            return (r, jnp.concatenate([j_phys, j_onset], axis=1)), aux
+            return r, jnp.concatenate([j_phys, j_onset], axis=1)
 
-        def cost(x):
-            r, aux = residuals(x)
-            return 0.5 * jnp.sum(r * r), aux
+        self._residuals = jax.jit(lambda x, a: problem.residuals(x, a, t_grid))
+        self._chain = jax.jit(chain)
 
-        def cost_and_gradient(x):
-            (c, aux), g = jax.value_and_grad(cost, has_aux=True)(x)
-            return (c, g), aux
+    def program(self, name, build, grow=True):
+        """`build(areas)` jit-compiled at the current budget, as a budget-managed callable.
 
-        return tuple(jax.jit(f) for f in (residuals, residuals_and_jacobian, cost_and_gradient))
+        `areas(U, …)` is the traced simulator `FitProblem.simulator` on this grid; the built
+        function returns (out, (status, steps)); calling the result returns `out`, rerun with a
+        doubled budget (and rebuilt) while a run exhausts it; with `grow=False` it returns
+        (out, status, steps) as they are.
+        """
+        def call(*args):
+            while True:
+                key = (name, self.max_steps)
+                if key not in self._programs:
+                    raw = self.problem.simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+                    self._programs[key] = build(lambda U: raw(U, self.t_grid))
+                shape = (name,) + tuple(np.shape(a) for a in args)
+                t = time.perf_counter()
+                out, (status, steps) = self._programs[key](*args)
+                if shape not in self._shapes:
+                    jax.block_until_ready(out)
+                    self._shapes.add(shape)
+                    print(f"  ({_describe(name, args)}: compiled and ran in {time.perf_counter() - t:.0f} s)",
+                          flush=True)
+                status = np.asarray(status)
+                if not grow:
+                    return out, status, np.asarray(steps)
+                if not np.any(status == Status.MAX_STEPS):
+                    self.status, self.steps = status, np.asarray(steps)
+                    return out
+                self.max_steps = 2 * self.max_steps
+                self._programs, self._shapes = {}, set()
+                print(f"  step budget exhausted: max_steps raised to {self.max_steps} (recompiling)", flush=True)
 
-    def _call(self, which, x, *args):
-        while True:
-            if self.max_steps not in self._compiled:
-                self._compiled[self.max_steps] = self._build()
-            first = which not in self._called
-            t = time.perf_counter()
-            out, (status, steps) = self._compiled[self.max_steps][which](jnp.asarray(x, float), *args)
-            if first:
-                jax.block_until_ready(out)
-                self._called.add(which)
-                print(f"  ({('residuals', 'Jacobian', 'gradient')[which]}: compiled and ran in "
-                      f"{time.perf_counter() - t:.0f} s)", flush=True)
-            status = np.asarray(status)
-            if not np.any(status == Status.MAX_STEPS):
-                self.status, self.steps = status, np.asarray(steps)
-                return out
-            self.max_steps = 2 * self.max_steps
-            self._called = set()
-            print(f"  step budget exhausted: max_steps raised to {self.max_steps} (recompiling)", flush=True)
+        return call
+
+    def areas(self, U, grow=True):
+        """Simulated contact areas (m, n_densities, n_grid) of m sets of the free parameters (fit units).
+
+        The sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
+        last batch padded), so one compiled program serves every evaluation. With `grow=False`:
+        (areas, status, steps), the last two per set and run (m, n_densities·shifts), at this
+        budget whatever the runs needed.
+        """
+        U = np.atleast_2d(np.asarray(U, float))
+        m, b = U.shape[0], self.batch
+        padded = np.concatenate([U, np.repeat(U[-1:], (-m) % b, axis=0)])
+        run = self.program("areas", jax.jit, grow)
+        outs = [run(jnp.asarray(padded[k:k + b])) for k in range(0, padded.shape[0], b)]
+        if grow:
+            return jnp.concatenate(outs)[:m]
+        per_set = [np.concatenate([np.asarray(o[j]).reshape(b, -1) for o in outs])[:m] for j in (1, 2)]
+        return (np.concatenate([np.asarray(o[0]) for o in outs])[:m], *per_set)
+
+    def residuals_many(self, X):
+        """Residuals of several unknown vectors (k, n) at once: one batched simulation per `batch`."""
+        X = jnp.atleast_2d(jnp.asarray(X, float))
+        a = self.areas(X[:, :self.problem.n_free])
+        return np.asarray(jax.vmap(self._residuals)(X, a))
 
     def residuals(self, x):
-        return np.asarray(self._call(0, x))
+        return self.residuals_many(jnp.asarray(x, float)[None])[0]
+
+    def _cost_program(self, areas):
+        problem, t_grid = self.problem, self.t_grid
+
+        def cost(x):
+            a, aux = areas(x[None, :problem.n_free])
+            return 0.5 * jnp.sum(problem.residuals(x, a[0], t_grid) ** 2), aux
+
+        return cost
+
+    def jacobian_at(self, x, step):
+        """(r, J) at x with the Jacobian strategy's step `step` (one simulated batch)."""
+        x = jnp.asarray(x, float)
+        a, da = self.problem.jacobian.grid_jacobian(self, x[:self.problem.n_free], jnp.asarray(step, float))
+        return self._chain(x, a, da)
 
     def residuals_and_jacobian(self, x, covariance=False):
         """Residuals and Jacobian: the mean of the strategy's Jacobians over its steps.
@@ -119,21 +157,24 @@ class Objective:
         side (−h), so one failing neighbour does not blind the fit. Entries that fail on both
         sides stay NaN.
         """
+        jacobian = self.jacobian_at
         steps = self.problem.jacobian.steps(covariance)
-        outs = [self._call(1, x, jnp.asarray(h, float)) for h in steps]
+        outs = [jacobian(x, h) for h in steps]
         J = _finite_mean([np.asarray(J) for _, J in outs])
         mirrored = [-h for h in steps if -h not in steps]
         if mirrored and not np.all(np.isfinite(J)):
             n_bad, failed = int(np.sum(~np.isfinite(J))), int(np.max(self.status))
-            other = _finite_mean([np.asarray(self._call(1, x, jnp.asarray(h, float))[1]) for h in mirrored])
+            other = _finite_mean([np.asarray(jacobian(x, h)[1]) for h in mirrored])
             J = np.where(np.isfinite(J), J, other)
             print(f"  a perturbed simulation failed (status {failed}): {n_bad} Jacobian entries "
                   f"from the other side, {int(np.sum(~np.isfinite(J)))} still missing", flush=True)
         return np.asarray(outs[0][0]), J
 
     def cost_and_gradient(self, x):
-        c, g = self._call(2, x)
-        return c, g
+        def build(areas):
+            return jax.jit(lambda x_: _value_and_grad_aux(self._cost_program(areas), x_))
+
+        return self.program("gradient", build)(jnp.asarray(x, float))
 
     def covariance_jacobian(self, x):
         """Residuals and the Jacobian used for the covariance (the strategy's wider difference)."""
@@ -145,10 +186,20 @@ class Objective:
 
     def traceable_cost(self):
         """A pure x -> ½‖r‖² at the current step budget (for line searches that trace it)."""
-        if self.max_steps not in self._compiled:
-            self._compiled[self.max_steps] = self._build()
-        residuals = self._compiled[self.max_steps][0]
-        return lambda x: 0.5 * jnp.sum(residuals(x)[0] ** 2)
+        raw = self.problem.simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+        cost = self._cost_program(lambda U: raw(U, self.t_grid))
+        return jax.jit(lambda x: cost(x)[0])
+
+
+def _value_and_grad_aux(cost, x):
+    (c, aux), g = jax.value_and_grad(cost, has_aux=True)(x)
+    return (c, g), aux
+
+
+def _describe(name, args):
+    if name == "areas" and args and np.shape(args[0])[0] > 1:
+        return f"batch of {np.shape(args[0])[0]}"
+    return "residuals" if name == "areas" else name
 
 
 def _finite_mean(arrays):
@@ -168,12 +219,24 @@ class FitResult:
       Gauss–Newton covariance with the estimated residual variance).
     - `covariance`, `correlation`: (p, p) arrays in the order of `names` (onsets marginalised).
     - `onsets`, `onset_errors`: {cell_id: s} time of first contact on each curve's own clock.
-    - `loss`: final cost ½Σr²; `loss_history`: the cost after each accepted iteration.
-    - `iterations`, `converged`, `message`: the solver's report.
+    - `loss`: final cost ½Σr²; `loss_history`: the cost after each accepted iteration of the
+      best start's local fit.
+    - `iterations`, `converged`, `outcome`, `message`: the best start's local solver report;
+      `outcome` is "converged", "stalled", "max_iter" or "failed" (`LevenbergMarquardt`).
     - `residual_variance`: s² = Σr²/(n − p); `n_data`, `n_unknowns`: n and p.
     - `log_likelihood`: Gaussian log-likelihood with σ_i = s·σ_obs,i (σ² at its MLE);
       `aic`, `bic`: the information criteria with k = p + 1 (the noise scale).
     - `wall_time`: seconds; `method`: the solver's name; `max_steps`: the scan length used.
+    - `starts`: every start of the global search, [{"values", "loss"}] in the order of the
+      design (`loss`: after its onsets were fitted, before polishing); `optima`: the polished
+      starts, [{"start", "values", "loss", "outcome", "iterations"}] sorted by loss.
+    - `intervals`: {name: (lo, hi)} 95 % profile-likelihood intervals (`fitting.intervals`),
+      with `intervals_open`: {name: (lo open, hi open)} where the profile does not rise by
+      3.84 within the search box; `combinations`: the same for identifiable combinations
+      ({"s0*sigma_prot_max": {"value", "interval", "open", "unit"}}); `profiles`: {name:
+      {"values", "delta_chi2"}}; `std_error_flags`: the names whose Gauss–Newton interval
+      (±1.96 standard errors) differs from the profile interval by more than 2× in width.
+    - `x`, `covariance_x`: the optimum and its Gauss–Newton covariance in fit units (onsets included).
     """
 
     names: tuple
@@ -198,24 +261,39 @@ class FitResult:
     method: str
     max_steps: int
     x: np.ndarray = dataclasses.field(repr=False)
+    outcome: str = "converged"
+    starts: list = dataclasses.field(default_factory=list, repr=False)
+    optima: list = dataclasses.field(default_factory=list)
+    intervals: dict = dataclasses.field(default_factory=dict)
+    intervals_open: dict = dataclasses.field(default_factory=dict)
+    combinations: dict = dataclasses.field(default_factory=dict)
+    profiles: dict = dataclasses.field(default_factory=dict, repr=False)
+    std_error_flags: tuple = ()
+    covariance_x: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
         return problem.params(jnp.asarray(self.x))
 
     def to_json(self):
-        """The fit as a JSON-ready dict (the keys of docs/numerics.md §5 first)."""
+        """The fit as a JSON-ready dict (the keys of docs/fitting.md first)."""
         return {
-            "values": self.values, "std_errors": self.std_errors,
+            "values": self.values,
+            "intervals": {k: [_json_float(v) for v in vs] for k, vs in self.intervals.items()},
+            "intervals_open": {k: list(v) for k, v in self.intervals_open.items()},
+            "combinations": self.combinations, "std_errors": self.std_errors,
+            "std_error_flags": list(self.std_error_flags),
             "covariance": np.asarray(self.covariance).tolist(), "loss": self.loss,
-            "iterations": self.iterations, "converged": self.converged,
+            "iterations": self.iterations, "converged": self.converged, "outcome": self.outcome,
             "names": list(self.names), "correlation": np.asarray(self.correlation).tolist(),
             "onsets_s": self.onsets, "onset_errors_s": self.onset_errors,
             "loss_history": self.loss_history, "message": self.message,
             "residual_variance": self.residual_variance, "n_data": self.n_data,
             "n_unknowns": self.n_unknowns, "log_likelihood": self.log_likelihood,
             "aic": self.aic, "bic": self.bic, "wall_time_s": self.wall_time, "method": self.method,
-            "max_steps": self.max_steps, "x": np.asarray(self.x).tolist(),
+            "max_steps": self.max_steps, "optima": self.optima, "starts": self.starts,
+            "profiles": self.profiles, "x": np.asarray(self.x).tolist(),
+            "covariance_x": None if self.covariance_x is None else np.asarray(self.covariance_x).tolist(),
         }
 
     def save(self, path):
@@ -223,8 +301,16 @@ class FitResult:
             json.dump(self.to_json(), f, indent=2)
 
 
+def _json_float(v):
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def _from_json_float(v):
+    return float("nan") if v is None else float(v)
+
+
 def load_result(path) -> FitResult:
-    """A `FitResult` from a `fit.json` written by `FitResult.save`."""
+    """A `FitResult` from a `fit.json` written by `FitResult.save` (or the CLI)."""
     with open(path) as f:
         d = json.load(f)
     return FitResult(
@@ -232,91 +318,117 @@ def load_result(path) -> FitResult:
         np.asarray(d["correlation"]), d["onsets_s"], d["onset_errors_s"], d["loss"],
         d["loss_history"], d["iterations"], d["converged"], d["message"], d["residual_variance"],
         d["n_data"], d["n_unknowns"], d["log_likelihood"], d["aic"], d["bic"], d["wall_time_s"],
-        d["method"], d["max_steps"], np.asarray(d["x"]),
+        d["method"], d["max_steps"], np.asarray(d["x"]), d.get("outcome", "converged"),
+        d.get("starts", []), d.get("optima", []),
+        {k: tuple(_from_json_float(v) for v in vs) for k, vs in d.get("intervals", {}).items()},
+        {k: tuple(v) for k, v in d.get("intervals_open", {}).items()}, d.get("combinations", {}),
+        d.get("profiles", {}), tuple(d.get("std_error_flags", ())),
+        None if d.get("covariance_x") is None else np.asarray(d["covariance_x"]),
     )
 
 
-def initial_onsets(problem: FitProblem, t_half_model):
-    """Onsets (s) aligning each curve's sigmoid half-rise with the model's at its density."""
-    fits = fit_sigmoids(problem.curves)
-    idx = problem.density_index()
-    onsets = []
-    for c, f, k in zip(problem.curves, fits, idx):
-        t_half = f.t_half if f.converged and np.isfinite(f.t_half) else float(np.median(c.t))
-        onsets.append(t_half - t_half_model[k])
-    return np.asarray(onsets)
+def prepare(problem: FitProblem, max_steps=None, scale=1.0):
+    """The `Objective` of a fit: its grid covers every curve from 10 s before its first frame;
+    its budget is `scale` × `Config.budget` of the grid's end (or `max_steps`), doubled when a
+    run needs more."""
+    onsets = np.asarray([float(c.t[0]) - 10.0 for c in problem.curves])
+    t_end = float(problem.grid(onsets)[-1])
+    budget = int(scale * problem.config.budget(t_end)) if max_steps is None else int(max_steps)
+    return Objective(problem, onsets, budget)
 
 
-def _half_rise_time(t, a):
-    """First time a curve reaches half its maximum (linear interpolation), s."""
-    a = np.asarray(a)
-    half = 0.5 * np.nanmax(a)
-    k = int(np.argmax(a >= half))
-    if k == 0:
-        return float(t[0])
-    return float(t[k - 1] + (half - a[k - 1]) / (a[k] - a[k - 1]) * (t[k] - t[k - 1]))
-
-
-def _start(problem: FitProblem):
-    """Model half-rise per density and the steps taken, from runs at the starting values.
-
-    The runs (`jaxspread.simulate`, one batch over the densities) span the longest curve plus
-    60 s (the fit's grid is about as long).
-    """
-    t_end = problem.t_end or max(float(c.t[-1] - c.t[0]) for c in problem.curves) + 60.0
-    t_grid = np.arange(0.0, t_end + problem.dt, problem.dt)
-    traj = simulate(problem.start.replace(rho_l=np.asarray(problem.densities, float)), problem.model, t_grid,
-                    problem.config)
-    for rho, status in zip(problem.densities, traj.status):
-        if status != Status.OK:
-            raise RuntimeError(f"the simulation at the starting values failed at {rho:g} µm⁻²: "
-                               f"{Status(int(status)).message}; check the starting parameters")
-    t_half = [_half_rise_time(t_grid, a) for a in traj.contact_area]
-    return np.asarray(t_half), int(np.max(traj.steps))
-
-
-def fit(problem: FitProblem, solver=LevenbergMarquardt(), state=None, callback=None, progress=True,
-        onsets=None, max_steps=None) -> FitResult:
-    """Fit the free parameters and the curve onsets of `problem`.
+def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), intervals=Profiles(), *,
+        state=None, callback=None, progress=True, max_steps=None) -> FitResult:
+    """Fit the free parameters and the curve onsets of `problem`: global search, polish, intervals.
 
     **Arguments:**
     - `problem`: the `FitProblem`.
-    - `solver`: `LevenbergMarquardt()` (default: fastest and most robust in `benchmarks/fit.py`)
-      or `OptaxSolver()`.
-    - `state`, `callback`: resume from / report the solver state (see `fitting.solvers`); the
-      state also records the onsets' starting values and the step budget, so a resumed fit
-      continues the same problem exactly.
-    - `progress`: print iteration and loss.
-    - `onsets`, `max_steps`: override the automatic starting onsets and step budget.
+    - `solver`: the local solver, `LevenbergMarquardt()` (default) or `OptaxSolver()`.
+    - `search`: `MultiStart()` (default: 16 starts over start·3^±1 in log space, the best 3
+      polished); `MultiStart(starts=1, polish=1)` is a local fit from the problem's start.
+    - `intervals`: `Profiles()` (default: 95 % profile-likelihood intervals of every free
+      parameter and of s0·σ_prot,max), or None (then only the Gauss–Newton errors).
+    - `state`, `callback`: resume from / report the search's state after every solver iteration
+      (a JSON-ready dict: the screening, the polished starts, the running solver's state).
+    - `progress`: print the stages and iterations.
+    - `max_steps`: override the automatic step budget.
 
-    **Returns:** a `FitResult`.
+    **Returns:** a `FitResult`; its `outcome` is that of the best polished start.
     """
     t0 = time.perf_counter()
     state = dict(state or {})
-    if "onsets0" in state:
-        onsets, max_steps = np.asarray(state["onsets0"]), int(state["max_steps"])
-    if onsets is None or max_steps is None:
-        t_half, steps = _start(problem)
-        onsets = initial_onsets(problem, t_half) if onsets is None else np.asarray(onsets)
-        # Site shifts and parameter changes move the step count: a wider margin than a rerun's.
-        max_steps = budget_from_steps(1.2 * steps) if max_steps is None else max_steps
-    objective = Objective(problem, onsets, max_steps)
-    x0 = problem.pack(problem.start, onsets)
-    if progress:
-        print(f"fitting {', '.join(problem.free)} and {problem.n_curves} onsets to {problem.n_data} points "
-              f"at {len(problem.densities)} densities ({type(solver).__name__}, scan of {max_steps} steps)",
-              flush=True)
+    say = print if progress else (lambda *a, **k: None)
+    objective = prepare(problem, state.get("max_steps", max_steps), scale=search.budget_scale)
+    if "screening" in state:
+        screening = Screening(np.asarray(state["screening"]["x"], float),
+                              np.asarray([_from_json_float(v) for v in state["screening"]["loss"]]),
+                              np.asarray(state["screening"]["steps"], int))
+    else:
+        say(f"global search: {search.starts} starts for {', '.join(problem.free)} and {problem.n_curves} "
+            f"onsets, {problem.n_data} points at {len(problem.densities)} densities "
+            f"(scan of {objective.max_steps} steps)", flush=True)
+        screening = search.screen(objective, search.design(problem), data_half_rise(problem), progress)
+    picks = _distinct_best(screening, search.polish)
+    if not picks:
+        raise RuntimeError("every start of the global search failed to simulate (or needed more than "
+                           f"{search.budget_scale:g}× the default step budget); check the parameters and bounds")
+    polished = [dict(o) for o in state.get("polished", [])]
+    base = {"screening": {"x": screening.x.tolist(), "loss": [_json_float(v) for v in screening.loss],
+                          "steps": screening.steps.tolist()}}
 
     def report(s):
         if callback is not None:
-            callback({**s, "onsets0": np.asarray(onsets).tolist(), "max_steps": objective.max_steps})
+            callback({**base, **s, "max_steps": objective.max_steps})
 
-    x, info = solver.run(objective, x0, state=state, callback=report, progress=progress)
-    _, info["jacobian"] = objective.covariance_jacobian(x)
-    # The residuals the solver minimised (the Jacobian's vmapped base run agrees to rounding,
-    # which matters only where a run is at the edge of failing).
-    info["residuals"] = objective.residuals(x)
-    return _result(problem, x, info, type(solver).__name__, objective.max_steps, time.perf_counter() - t0)
+    for rank, i in enumerate(picks):
+        done = next((o for o in polished if o["start"] == i), None)
+        if done is not None and done["outcome"] != "max_iter":
+            continue  # finished; one that ran out of iterations goes on (a resume with more)
+        current = done["state"] if done is not None else (
+            state.get("current") if state.get("current_start") == i else None)
+        say(f"local fit {rank + 1}/{len(picks)} from start {i} (screened loss {screening.loss[i]:.6g}, "
+            f"{type(solver).__name__})", flush=True)
+        latest = {"state": current}
+
+        def step(s, i=i):
+            latest["state"] = s
+            report({"polished": polished, "current_start": i, "current": s})
+
+        x, info = solver.run(objective, screening.x[i], state=current, progress=progress, callback=step)
+        r = np.asarray(info["residuals"])
+        polished = [o for o in polished if o["start"] != i] + [{
+            "start": i, "x": np.asarray(x).tolist(), "loss": 0.5 * float(r @ r), "outcome": info["outcome"],
+            "message": info["message"], "iterations": int(info["iterations"]),
+            "history": [float(h) for h in info["history"]], "state": latest["state"]}]
+        report({"polished": polished})
+    polished.sort(key=lambda o: o["loss"] if np.isfinite(o["loss"]) else np.inf)
+    best = polished[0]
+    x = np.asarray(best["x"])
+    info = {"history": best["history"], "iterations": best["iterations"], "outcome": best["outcome"],
+            "converged": best["outcome"] == "converged", "message": best["message"]}
+    info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
+    result = dataclasses.replace(
+        _result(problem, x, info, type(solver).__name__, objective.max_steps, 0.0),
+        starts=[{"values": problem.values(jnp.asarray(xi)), "loss": _json_float(li)}
+                for xi, li in zip(screening.x, screening.loss)],
+        optima=[{"start": o["start"], "values": problem.values(jnp.asarray(o["x"])), "loss": o["loss"],
+                 "outcome": o["outcome"], "iterations": o["iterations"]} for o in polished])
+    if intervals is not None:
+        result = intervals.attach(problem, result, objective, search_box(problem, search.spread), progress)
+    return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0))
+
+
+def _distinct_best(screening, k):
+    """Indices of the k lowest finite screened losses whose parameters differ (1e-6 in fit units)."""
+    picks = []
+    for i in screening.order():
+        if not np.isfinite(screening.loss[i]):
+            break
+        if all(np.max(np.abs(screening.x[i] - screening.x[j])) > 1e-6 for j in picks):
+            picks.append(int(i))
+        if len(picks) == k:
+            break
+    return picks
 
 
 def _result(problem, x, info, method, max_steps, wall):
@@ -350,138 +462,5 @@ def _result(problem, x, info, method, max_steps, wall):
         converged=bool(info["converged"]), message=info["message"], residual_variance=s2, n_data=n,
         n_unknowns=p, log_likelihood=float(loglik), aic=float(2 * k - 2 * loglik),
         bic=float(k * math.log(n) - 2 * loglik), wall_time=float(wall), method=method,
-        max_steps=int(max_steps), x=np.asarray(x),
+        max_steps=int(max_steps), x=np.asarray(x), outcome=info["outcome"], covariance_x=cov_x,
     )
-
-
-@dataclasses.dataclass(frozen=True)
-class Profile:
-    """Profile likelihood of one parameter: Δχ²(value) = 2(loss − loss_min)/s², and its 95% range.
-
-    `fits` holds, for each grid value, the re-fitted values of the other free parameters.
-    """
-
-    name: str
-    values: np.ndarray
-    delta_chi2: np.ndarray
-    interval: tuple
-    fits: tuple = ()
-
-
-class Pinned:
-    """An objective with unknown `index` held at `value` (fit units): what a profile re-fits.
-
-    It has the solvers' interface over the other unknowns and shares the compiled functions of
-    `objective`, so a whole profile compiles once.
-    """
-
-    def __init__(self, objective, index, value):
-        self.objective, self.index, self.value = objective, int(index), float(value)
-        limit = getattr(objective, "max_step", None)
-        self.max_step = None if limit is None else np.delete(np.asarray(limit), self.index)
-
-    def full(self, y):
-        return np.insert(np.asarray(y, float), self.index, self.value)
-
-    def residuals(self, y):
-        return self.objective.residuals(self.full(y))
-
-    def residuals_and_jacobian(self, y):
-        r, J = self.objective.residuals_and_jacobian(self.full(y))
-        return r, np.delete(np.asarray(J), self.index, axis=1)
-
-    def cost(self, y):
-        return self.objective.cost(self.full(y))
-
-    def cost_and_gradient(self, y):
-        c, g = self.objective.cost_and_gradient(self.full(y))
-        return c, jnp.delete(g, self.index)
-
-    def traceable_cost(self):
-        f, i, v = self.objective.traceable_cost(), self.index, self.value
-        return lambda y: f(jnp.insert(y, i, v))
-
-
-def profile_path(objective, x_best, index, grid, solver, report=None, done=None):
-    """Minimum cost over the other unknowns at each `grid` value of unknown `index` (fit units).
-
-    Walks outwards from the grid value nearest `x_best[index]`, each re-fit starting from its
-    neighbour's optimum; `report(i, cost)` is called after each. A side's walk ends early once
-    `done(offset, cost)` is true (offset: grid points from the start, |i − i0|); the points not
-    reached stay NaN (cost) and None (optimum). Returns (costs, optima as full vectors).
-    """
-    grid = np.asarray(grid, float)
-    i0 = int(np.argmin(np.abs(grid - x_best[index])))
-    costs, optima = [np.nan] * grid.size, [None] * grid.size
-    for order in (range(i0, grid.size), range(i0 - 1, -1, -1)):
-        y = np.delete(np.asarray(x_best, float), index)
-        for i in order:
-            pinned = Pinned(objective, index, grid[i])
-            y, info = solver.run(pinned, y, progress=False)
-            r = np.asarray(info["residuals"])
-            costs[i], optima[i] = 0.5 * float(r @ r), pinned.full(y)
-            if report is not None:
-                report(i, costs[i])
-            if done is not None and done(abs(i - i0), costs[i]):
-                break
-    return np.asarray(costs), optima
-
-
-def profile_likelihood(problem: FitProblem, result: FitResult, name, n_points=7, width=3.0, values=None,
-                       max_points=21, solver=LevenbergMarquardt(max_iter=10), progress=False) -> Profile:
-    """Re-fit everything else (onsets included) with `name` fixed on a grid of values.
-
-    The grid is `values` (interface units), or by default log-spaced around the fit with
-    `n_points` within ±`width` standard errors, continued outwards at the same spacing (up to
-    `max_points` in all) on each side until Δχ² exceeds 3.84: where the loss is flat or rough
-    the Gauss–Newton error can be far too small, and the profile then finds the real range; a
-    side also ends at the first grid value where the simulation fails (NaN loss). The
-    re-fits share one compiled objective and start from their neighbour's optimum
-    (`profile_path`); the loss is the fit's, priors included (that of `name` too). The 95%
-    interval is where Δχ² ≤ 3.84, by linear interpolation on the grid (NaN where the grid does
-    not reach it).
-    """
-    if name not in problem.free:
-        raise ValueError(f"{name!r} is not a fitted parameter of this result ({', '.join(problem.free)})")
-    if len(problem.free) < 2:
-        raise ValueError("a profile needs at least two free parameters")
-    s2, level = result.residual_variance, 3.84
-    done = None
-    if values is None:
-        half = max((n_points - 1) // 2, 1)
-        rel = max(result.std_errors[name] / result.values[name], 1e-3)
-        reach = max(half, (max_points - 1) // 2)
-        values = result.values[name] * np.exp(np.arange(-reach, reach + 1) * width * rel / half)
-
-        def done(offset, cost):  # a failed simulation (NaN) also ends the side
-            return not np.isfinite(cost) or (offset >= half and 2.0 * (cost - result.loss) / s2 > level)
-
-    values = np.sort(np.asarray(values, float))
-    index = problem.free.index(name)
-    objective = Objective(problem, result.x[problem.n_free:], result.max_steps)
-    grid = np.asarray([problem.to_u(name, v) for v in values])
-
-    def report(i, cost):
-        if progress:
-            print(f"  {name} = {values[i]:.6g}: loss {cost:.6e}", flush=True)
-
-    costs, optima = profile_path(objective, np.asarray(result.x), index, grid, solver, report, done)
-    keep = np.asarray([x is not None for x in optima])  # the grid values the walks reached
-    values, costs = values[keep], costs[keep]
-    delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / s2
-    fits = tuple(problem.values(jnp.asarray(x)) for x in optima if x is not None)
-    return Profile(name, values, delta, _interval(values, delta, level), fits)
-
-
-def _interval(x, y, level):
-    i0 = int(np.nanargmin(y))
-    lo = hi = float("nan")
-    for i in range(i0, 0, -1):
-        if y[i - 1] > level >= y[i]:
-            lo = float(x[i - 1] + (level - y[i - 1]) / (y[i] - y[i - 1]) * (x[i] - x[i - 1]))
-            break
-    for i in range(i0, len(x) - 1):
-        if y[i + 1] > level >= y[i]:
-            hi = float(x[i] + (level - y[i]) / (y[i + 1] - y[i]) * (x[i + 1] - x[i]))
-            break
-    return (lo, hi)

@@ -1,4 +1,5 @@
-"""Plots of a fit: data (mean ± SEM per density, in model time) with the fitted curves, residuals."""
+"""Plots of a fit: data with the fitted curves and residuals (`plot_fit`); the global search's
+waterfall and its best starts' parameters (`plot_waterfall`); the profiles (`plot_profiles`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 
 from jaxspread import plotting
 
-__all__ = ["fitted_curves", "plot_fit"]
+__all__ = ["fitted_curves", "plot_fit", "plot_profiles", "plot_waterfall"]
 
 
 def fitted_curves(problem, result):
@@ -20,8 +21,8 @@ def fitted_curves(problem, result):
     t = jnp.asarray(problem.grid(onsets))
     config = dataclasses.replace(problem.config, max_steps=int(result.max_steps))
     areas = jax.jit(problem.simulator(config))
-    a, _ = areas(jnp.asarray(result.x), t)
-    return np.asarray(t), np.asarray(a)
+    a, _ = areas(jnp.asarray(result.x)[None, :problem.n_free], t)
+    return np.asarray(t), np.asarray(a[0])
 
 
 def plot_fit(problem, result, path, bin_width=6.0):
@@ -57,3 +58,61 @@ def plot_fit(problem, result, path, bin_width=6.0):
     top.set_xlim(min(-10.0, float(t[0])), float(t[-1]))
     fig.savefig(path, dpi=110)
 
+
+
+def plot_waterfall(result, path, best=8):
+    """Write a PNG of the global search, as parameter-estimation toolboxes show it first.
+
+    Left: the loss of every start, sorted (screened: after its onsets were fitted; polished: the
+    local fits' final losses), relative to the best, on a log scale. Right: the free parameters
+    of the `best` lowest starts (polished first) side by side, relative to the best fit.
+    """
+    fig = plotting.figure((10.0, 3.8))
+    left, right = fig.subplots(1, 2)
+    screened = np.sort([s["loss"] for s in result.starts if s["loss"] is not None])
+    polished = np.sort([o["loss"] for o in result.optima])
+    floor = result.loss
+    left.semilogy(np.arange(1, screened.size + 1), screened - floor + 1.0, "o", mfc="none", color="0.5",
+                  label="screened starts")
+    left.semilogy(np.arange(1, polished.size + 1), polished - floor + 1.0, "o", color="C3",
+                  label="polished (local fits)")
+    left.set_xlabel("start (sorted by loss)")
+    left.set_ylabel("loss − best loss + 1")
+    left.set_title(f"{len(result.starts)} starts, best loss {floor:.6g}", fontsize=9)
+    left.legend(fontsize=8)
+    rows = [(f"fit {k + 1}", o["values"], "C3") for k, o in enumerate(result.optima)]
+    order = np.argsort([s["loss"] if s["loss"] is not None else np.inf for s in result.starts])
+    rows += [(f"start {i}", result.starts[i]["values"], "0.6") for i in order[:max(best - len(rows), 0)]]
+    names = list(result.names)
+    for label, values, color in rows:
+        ratio = [values[n] / result.values[n] for n in names]
+        right.plot(ratio, np.arange(len(names)), "o-", color=color, alpha=0.8, lw=1, ms=4)
+    right.axvline(1.0, color="k", lw=0.8)
+    right.set_xscale("log")
+    right.set_yticks(np.arange(len(names)), names)
+    right.set_xlabel("value / best fit's value")
+    right.set_title("red: polished fits; grey: best screened starts", fontsize=9)
+    fig.savefig(path, dpi=100)
+
+
+def plot_profiles(result, path):
+    """Write a PNG of each profile likelihood (Δχ² against the value) with the 95 % threshold
+    and interval; an open end (the profile stays below 3.84 to the search box) is marked."""
+    from .intervals import LEVEL_95
+
+    profiles = result.profiles
+    fig = plotting.figure((3.2 * max(len(profiles), 1), 3.2))
+    axes = np.atleast_1d(fig.subplots(1, max(len(profiles), 1)))
+    for ax, (name, p) in zip(axes, profiles.items()):
+        ax.plot(p["values"], p["delta_chi2"], "o-", ms=4)
+        ax.axhline(LEVEL_95, color="k", ls="--", lw=0.8)
+        lo, hi = (result.intervals.get(name) or result.combinations[name]["interval"])
+        ax.axvspan(lo, hi, color="C0", alpha=0.12)
+        opened = p.get("open", [False, False])
+        title = name + ("  (open " + " and ".join(s for s, o in zip(("below", "above"), opened) if o) + ")"
+                        if any(opened) else "")
+        ax.set_title(title, fontsize=9)
+        ax.set_xscale("log")
+        ax.set_xlabel(name)
+        ax.set_ylabel("Δχ²")
+    fig.savefig(path, dpi=100)

@@ -87,12 +87,18 @@ class FiniteDifferences(eqx.Module):
         """The difference steps whose Jacobians are averaged: (h,) or, for the covariance, (+h, −h)."""
         return (self.covariance_step, -self.covariance_step) if covariance else (self.step,)
 
-    def grid_jacobian(self, areas, u, step):
-        rows = jnp.concatenate([jnp.zeros((1, u.shape[0])), step * jnp.eye(u.shape[0])])
-        a_all, aux = jax.vmap(areas)(u[None, :] + rows)
-        a = a_all[0]
-        diff = (a_all[1:] - a[None]) / step
-        return a, jnp.moveaxis(diff, 0, -1), jax.tree_util.tree_map(lambda v: v.reshape(-1), aux)
+    def grid_jacobian(self, objective, u, step):
+        """(A, ∂A/∂u) on the grid: the rows run as one batch of `objective.areas`."""
+        a_rows = objective.areas(self.rows(u, step))
+        return a_rows[0], self.differences(a_rows, step)
+
+    def rows(self, u, step):
+        """The simulated parameter sets: u and u + step·e_k (fit units), shape (p + 1, p)."""
+        return u[None, :] + jnp.concatenate([jnp.zeros((1, u.shape[0])), step * jnp.eye(u.shape[0])])
+
+    def differences(self, a_rows, step):
+        """∂A/∂u from the rows' grids: shape (n_densities, n_grid, p)."""
+        return jnp.moveaxis((a_rows[1:] - a_rows[0][None]) / step, 0, -1)
 
 
 class ForwardMode(eqx.Module):
@@ -101,13 +107,20 @@ class ForwardMode(eqx.Module):
     def steps(self, covariance=False):
         return (0.0,)  # not a difference: the step is ignored
 
-    def grid_jacobian(self, areas, u, step):
-        def sim(u_):
-            a, aux = areas(u_)
-            return a, (a, aux)
+    def grid_jacobian(self, objective, u, step):
+        """(A, ∂A/∂u) on the grid by one `jax.jacfwd` of the simulator (its own compiled program)."""
+        def build(areas):
+            def jacobian(u_):
+                def sim(v):
+                    a, aux = areas(v[None])
+                    return a[0], (a[0], aux)
 
-        da, (a, aux) = jax.jacfwd(sim, has_aux=True)(u)
-        return a, da, aux
+                da, (a, aux) = jax.jacfwd(sim, has_aux=True)(u_)
+                return (a, da), aux
+
+            return jax.jit(jacobian)
+
+        return objective.program("forward-mode Jacobian", build)(u)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -259,34 +272,44 @@ class FitProblem:
     # --- model and residuals ------------------------------------------------------------
 
     def simulator(self, config):
-        """x, t_grid -> (A [n_densities, n_grid] µm², (status, steps) [n_densities·shifts]).
+        """U, t_grid -> (A [m, n_densities, n_grid] µm², (status, steps) [m·n_densities·shifts]).
 
-        One batch (`make_simulator` over 1-D `rho_l` and `site_shift`): every density, each at
-        every lateral site shift, averaged over the shifts.
+        `U` holds m sets of the free physical parameters in fit units (shape (m, n_free)). All
+        m × densities × site shifts runs are one flat batch of `make_simulator` (a flat batch:
+        nesting one `vmap` in another ran 2.3× slower), the shifts averaged.
         """
         run = make_simulator(self.model, config)
-        rho = jnp.repeat(jnp.asarray(self.densities), self.shifts)
-        shift = jnp.tile(jnp.arange(self.shifts) / self.shifts, len(self.densities))
+        n_d, k = len(self.densities), self.shifts
+        rho = jnp.repeat(jnp.asarray(self.densities, dtype=float), k)
+        shift = jnp.tile(jnp.arange(k) / k, n_d)
 
-        def areas(x, t_grid):
-            traj = run(self.params(x).replace(rho_l=rho, site_shift=shift), t_grid)
-            a = traj.contact_area.reshape(len(self.densities), self.shifts, -1).mean(axis=1)
+        def areas(U, t_grid):
+            m = U.shape[0]
+            free = {n: jnp.repeat(self.from_u(n, U[:, i]), n_d * k) for i, n in enumerate(self.free)}
+            fixed = {f.name: jnp.full(m * n_d * k, getattr(self.start, f.name), dtype=float)
+                     for f in dataclasses.fields(Params) if f.name not in free}
+            fixed.update(rho_l=jnp.tile(rho, m), site_shift=jnp.tile(shift, m))
+            traj = run(Params(**fixed, **free), t_grid)
+            a = traj.contact_area.reshape(m, n_d, k, -1).mean(axis=2)
             return a, (traj.status, traj.steps)
 
         return areas
 
-    def residuals(self, x, a_grid, t_grid):
-        """Weighted data residuals (padded, masked to 0) followed by the prior residuals."""
+    def curve_residuals(self, onsets, a_grid, t_grid):
+        """Weighted data residuals of each curve, shape (n_curves, longest curve), padding 0."""
         pad = self.curves.padded()
         idx = jnp.asarray(self.density_index())
-        onsets = self.onsets(x)
         dt = t_grid[1] - t_grid[0]
 
         def curve(t, area, mask, k, onset):
             model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
             return jnp.where(mask, (model - area) / self.errors.sigma(area), 0.0)
 
-        data = jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(pad.area), jnp.asarray(pad.mask), idx, onsets)
+        return jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(pad.area), jnp.asarray(pad.mask), idx, onsets)
+
+    def residuals(self, x, a_grid, t_grid):
+        """Weighted data residuals (padded, masked to 0) followed by the prior residuals."""
+        data = self.curve_residuals(self.onsets(x), a_grid, t_grid)
         prior = [(x[self.free.index(n)] - self.to_u(n, v)) / sd for n, (v, sd) in self.priors.items()]
         return jnp.concatenate([data.ravel(), jnp.asarray(prior, dtype=data.dtype)])
 

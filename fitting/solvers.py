@@ -11,7 +11,7 @@ Jacobian J):
   with gradients by reverse mode through the checkpointed scan.
 
 `run(objective, x0, state=None, callback=None)` returns `(x, info)`; `state` is a dict written by
-a previous run's callback (resume), `callback(state)` is called after every iteration.
+a previous run's callback (resume), `callback(state)` is called after every iteration, before its line is printed.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-__all__ = ["LevenbergMarquardt", "OptaxSolver"]
+__all__ = ["LevenbergMarquardt", "OptaxSolver", "predicted_chi2"]
 
 
 def _print(iteration, cost, extra=""):
@@ -35,87 +35,126 @@ def _resume(state, x0):
     return state, x, list(state.get("history", [])), int(state.get("iteration", 0))
 
 
+def predicted_chi2(r, J, dof):
+    """What an undamped Gauss–Newton step would lower χ² by, in units of the estimated noise.
+
+    Δχ² = 2·½gᵀ(JᵀJ)⁺g / s² with g = Jᵀr and s² = ‖r‖²/dof: below a fraction of one, the
+    quadratic model puts the optimum well inside one standard error of the current point.
+    """
+    g = J.T @ r
+    step = np.linalg.lstsq(J, -r, rcond=None)[0]
+    cost = 0.5 * float(r @ r)
+    return float(-g @ step) * max(dof, 1) / max(2.0 * cost, 1e-300) if cost > 0 else 0.0
+
+
+def _residuals(objective, X):
+    """Residuals at the rows of X: one batched call where the objective has one."""
+    many = getattr(objective, "residuals_many", None)
+    if many is not None:
+        return list(many(X))
+    return [objective.residuals(x) for x in X]
+
+
 @dataclasses.dataclass(frozen=True)
 class LevenbergMarquardt:
     """Levenberg–Marquardt with Marquardt's diagonal scaling.
 
-    - `max_iter`: largest number of Jacobian evaluations.
-    - `ftol`: stop when an accepted step lowers the cost by less than ftol·cost (a change of
-      χ² far below 1 at any realistic cost).
-    - If no damped step lowers the cost any more, the fit has reached the floor set by the
-      roughness of the simulated curves (a ring more or less at the end of spreading moves
-      the plateau by one ring); that counts as converged when the previous accepted step had
-      already stalled (decrease below 100·ftol·cost), and as a failure otherwise.
-    - `xtol`: stop when every component of the step is below xtol (log units for the physical
-      parameters, s for the onsets).
-    - `damping`: initial λ.
-    - Steps are shortened (uniformly) so that no component exceeds `objective.max_step`
-      (a trust region: 0.3 in log units, i.e. ±35% per iteration, and 10 s for the onsets),
-      so that one optimistic Gauss–Newton step cannot throw the model into a region where it
-      no longer spreads and every sensitivity vanishes.
+    Outcomes (`info["outcome"]`):
+    - `"converged"`: the Gauss–Newton model predicts that no step lowers χ² by more than
+      `chi2_tol` (in units of the estimated noise, `predicted_chi2`): the gradient is small
+      in the metric of the parameters' uncertainty.
+    - `"stalled"`: no damped step lowers the loss (or steps stop making progress: an accepted
+      step lowers the cost by less than `ftol`·cost, or moves every component by less than
+      `xtol`) while the gradient is not small: a local minimum of a rough loss, a ridge, or a
+      kink. Never reported as converged.
+    - `"max_iter"`: `max_iter` Jacobians evaluated without either.
+    - `"failed"`: the simulation fails at the current point or at its perturbations.
+
+    Steps are shortened (uniformly) so that no component exceeds `objective.max_step` (a trust
+    region: 0.3 in log units, i.e. ±35 % per iteration, and 10 s for the onsets), so that one
+    optimistic Gauss–Newton step cannot throw the model into a region where it no longer spreads
+    and every sensitivity vanishes. `damping` is the initial λ. An objective with a batch width
+    (`objective.batch`, `objective.residuals_many`) has that many damped steps, λ·4^j, tried in
+    one batched evaluation, the lowest cost kept. The noise's degrees of freedom are
+    `objective.dof` (the number of residuals minus unknowns when it has none).
     """
 
     max_iter: int = 30
     ftol: float = 1e-4
     xtol: float = 1e-4
+    chi2_tol: float = 0.1
     damping: float = 1e-3
+
+    def _step(self, H, g, scale, lam, limit):
+        try:
+            step = -np.linalg.solve(H + lam * np.diag(scale), g)
+        except np.linalg.LinAlgError:
+            return np.full(g.shape, np.nan)
+        if limit is not None:
+            step = step * min(1.0, float(np.min(np.asarray(limit) / np.maximum(np.abs(step), 1e-300))))
+        return step
 
     def run(self, objective, x0, state=None, callback=None, progress=True):
         state, x, history, iteration = _resume(state, x0)
         lam = float(state.get("damping", self.damping))
-        converged = bool(state.get("converged", False))
+        width = int(getattr(objective, "batch", 1))  # damped steps tried at once (one batch)
         r, J = objective.residuals_and_jacobian(x)
+        dof = getattr(objective, "dof", r.size - x.size)
         cost = 0.5 * float(r @ r)
         if not history:
             history.append(cost)
             if progress:
                 _print(iteration, cost, "  (start)")
-        message = "converged" if converged else "maximum number of iterations reached"
-        last_decrease = float(state.get("last_decrease", np.inf))
-        while not converged and iteration < self.max_iter:
+        outcome, message = "max_iter", "maximum number of iterations reached"
+        while True:
             if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r))):
+                outcome = "failed"
                 message = "stopped: the simulation fails at or on both sides of the current point (non-finite Jacobian)"
+                break
+            predicted = predicted_chi2(r, J, dof)
+            if predicted <= self.chi2_tol:
+                outcome, message = "converged", f"converged (a Gauss–Newton step would lower χ² by {predicted:.2g})"
+                break
+            if iteration >= self.max_iter:
                 break
             iteration += 1
             g, H = J.T @ r, J.T @ J
             scale = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))
             accepted = False
-            for _ in range(12):
-                try:
-                    step = -np.linalg.solve(H + lam * np.diag(scale), g)
-                except np.linalg.LinAlgError:
-                    lam *= 10.0
-                    continue
-                limit = getattr(objective, "max_step", None)
-                if limit is not None:
-                    step = step * min(1.0, float(np.min(np.asarray(limit) / np.maximum(np.abs(step), 1e-300))))
-                r_new = objective.residuals(x + step)
-                cost_new = 0.5 * float(r_new @ r_new) if np.all(np.isfinite(r_new)) else np.inf
-                if cost_new < cost:
-                    accepted = True
+            for _ in range(max(12 // width, 3)):
+                lams = lam * 4.0 ** np.arange(width)
+                trials = [self._step(H, g, scale, lam_j, getattr(objective, "max_step", None)) for lam_j in lams]
+                costs = [0.5 * float(r_j @ r_j) if np.all(np.isfinite(r_j)) else np.inf
+                         for r_j in _residuals(objective, x + np.stack(trials))]
+                j = int(np.argmin(costs))
+                if costs[j] < cost:
+                    accepted, step, cost_new, lam = True, trials[j], costs[j], float(lams[j])
                     break
-                lam = min(lam * 4.0, 1e12)
+                lam = min(float(lams[-1]) * 4.0, 1e12)
             if not accepted:
-                converged = bool(last_decrease <= 100 * self.ftol * cost)
-                message = ("converged (no step lowers the loss further)" if converged
-                           else "no step lowers the loss (damping exhausted)")
+                outcome = "stalled"
+                message = (f"stalled: no step lowers the loss, but a Gauss–Newton step would lower χ² by "
+                           f"{predicted:.3g} (a local minimum or a rough loss)")
                 break
-            decrease = last_decrease = float(cost - cost_new)
+            decrease = float(cost - cost_new)
             x = x + step
             lam = max(lam / 3.0, 1e-12)
             cost = cost_new
             history.append(cost)
+            if callback is not None:  # before the line is printed: what is shown can be resumed
+                callback({"x": x.tolist(), "damping": lam, "history": history, "iteration": iteration})
             if progress:
                 _print(iteration, cost, f"  λ {lam:.1e}  max|step| {np.max(np.abs(step)):.2e}")
-            converged = bool(decrease <= self.ftol * cost or np.max(np.abs(step)) <= self.xtol)
-            if converged:
-                message = "converged"
             r, J = objective.residuals_and_jacobian(x)
-            if callback is not None:
-                callback({"x": x.tolist(), "damping": lam, "history": history, "iteration": iteration,
-                          "converged": converged, "last_decrease": last_decrease})
-        return x, {"history": history, "iterations": iteration, "converged": converged,
-                   "message": message, "residuals": r, "jacobian": J}
+            if decrease <= self.ftol * cost or np.max(np.abs(step)) <= self.xtol:
+                predicted = predicted_chi2(r, J, dof) if np.all(np.isfinite(J)) else np.inf
+                if predicted > self.chi2_tol:
+                    outcome = "stalled"
+                    message = (f"stalled: the last step lowered the loss by {decrease:.3g} only, but a "
+                               f"Gauss–Newton step would lower χ² by {predicted:.3g}")
+                    break
+        return x, {"history": history, "iterations": iteration, "converged": outcome == "converged",
+                   "outcome": outcome, "message": message, "residuals": r, "jacobian": J}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,16 +196,16 @@ class OptaxSolver:
             x = optax.apply_updates(x, updates)
             cost, g = value_and_grad(x)
             history.append(float(cost))
+            if callback is not None:
+                callback({"x": np.asarray(x).tolist(), "history": history, "iteration": iteration})
             if progress:
                 _print(iteration, float(cost), f"  max|grad| {float(jnp.max(jnp.abs(g))):.2e}")
-            if callback is not None:
-                callback({"x": np.asarray(x).tolist(), "history": history, "iteration": iteration,
-                          "converged": False})
             if iteration > self.adam_steps and float(jnp.max(jnp.abs(g))) <= self.gtol * (1 + float(cost)):
                 converged, message = True, "converged"
                 break
         x = np.asarray(x)
         r, J = objective.residuals_and_jacobian(x)
         return x, {"history": history, "iterations": iteration, "converged": converged,
-                   "message": message, "residuals": r, "jacobian": J}
+                   "outcome": "converged" if converged else "max_iter", "message": message,
+                   "residuals": r, "jacobian": J}
 

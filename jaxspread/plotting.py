@@ -136,16 +136,3 @@ def binned_mean(x, y, width):
         if sel.sum() >= 2:
             rows.append((x[sel].mean(), y[sel].mean(), y[sel].std(ddof=1) / np.sqrt(sel.sum())))
     return np.asarray(rows).T if rows else np.empty((3, 0))
-
-
-def plot_profiles(path, profiles, level=3.84):
-    """Profile likelihoods side by side: `profiles` maps a parameter name to (values, Δχ²); the
-    dashed line is the 95 % threshold `level`."""
-    fig = figure((3.2 * len(profiles), 3.0))
-    axes = np.atleast_1d(fig.subplots(1, len(profiles)))
-    for ax, (name, (values, delta)) in zip(axes, profiles.items()):
-        ax.plot(values, delta, "o-")
-        ax.axhline(level, color="k", ls="--", lw=0.8)
-        ax.set_xlabel(name)
-        ax.set_ylabel("Δχ²")
-    fig.savefig(path, dpi=100)

@@ -1,0 +1,348 @@
+"""Profile-likelihood intervals: what the data say about each parameter, checked rather than assumed.
+
+The Gauss–Newton standard errors of `fitting.fit` assume a quadratic loss; here they are not
+(t0 is traded against s0 and σ_prot,max along a ridge, and the discrete model's loss is rough),
+so the default intervals are profiles: for a parameter θ (or a combination aᵀu of fit units),
+re-fit every other unknown, onsets included, with θ pinned, and take the 95 % interval where
+Δχ²(θ) = 2(loss(θ) − loss_min)/s² ≤ 3.84 (s² the residual variance; χ²₁ quantile).
+
+- `Pinned`: an objective with one linear combination of the unknowns held fixed.
+- `profile_walk`: the adaptive walk from the optimum outwards (the step doubles where the profile
+  is flat), ending on each side once Δχ² passes the level or at the search box (open).
+- `Profiles`: the strategy `fitting.fit` uses by default: every free parameter and the
+  identifiable combination s0·σ_prot,max (the protrusive force per unit length of contact line,
+  µm·Pa = µN/m, which the paper holds fixed in Fig 5D).
+- `profile_likelihood`, `profile_path`: one parameter on a default or given grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from .solvers import LevenbergMarquardt
+
+__all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "profile_likelihood", "profile_path", "profile_walk"]
+
+LEVEL_95 = 3.84  # χ²₁ 95 % quantile
+# Identifiable combinations, as products of free parameters: name → (factors, unit).
+COMBINATIONS = {"s0*sigma_prot_max": (("s0", "sigma_prot_max"), "µN/m")}
+
+
+class Pinned:
+    """An objective over the unknowns y with the linear constraint aᵀx = c (fit units) imposed.
+
+    `weights` is an index (a single unknown pinned at `value`) or {index: a_i}. The last index
+    of the constraint is eliminated: x = x_c + M·y. It has the solvers' interface (residuals,
+    Jacobian, gradient, traced cost, trust region, degrees of freedom) and shares the compiled
+    functions of `objective`, so a whole profile compiles nothing new.
+    """
+
+    def __init__(self, objective, weights, value):
+        weights = {int(weights): 1.0} if np.isscalar(weights) else {int(i): float(a) for i, a in weights.items()}
+        self.objective, self.weights, self.value = objective, weights, float(value)
+        self.k = max(weights)
+        limit = getattr(objective, "max_step", None)
+        self.max_step = None if limit is None else np.delete(np.asarray(limit), self.k)
+        self._n = None
+
+    @property
+    def dof(self):
+        return self.objective.dof
+
+    def _map(self, n):
+        """(x_c, M) of x = x_c + M·y for n unknowns in all."""
+        if self._n != n:
+            a_k = self.weights[self.k]
+            self.M = np.delete(np.eye(n), self.k, axis=1)
+            for i, a in self.weights.items():
+                if i != self.k:
+                    self.M[self.k, i if i < self.k else i - 1] = -a / a_k
+            self.x_c = np.zeros(n)
+            self.x_c[self.k] = self.value / a_k
+            self._n = n
+        return self.x_c, self.M
+
+    def full(self, y):
+        y = np.asarray(y, float)
+        x_c, M = self._map(y.size + 1)
+        return x_c + M @ y
+
+    def reduce(self, x):
+        """The y of a full vector x (its eliminated component is recomputed by `full`)."""
+        return np.delete(np.asarray(x, float), self.k)
+
+    def residuals(self, y):
+        return self.objective.residuals(self.full(y))
+
+    def residuals_and_jacobian(self, y):
+        r, J = self.objective.residuals_and_jacobian(self.full(y))
+        return r, np.asarray(J) @ self._map(np.size(y) + 1)[1]
+
+    def cost(self, y):
+        return self.objective.cost(self.full(y))
+
+    def cost_and_gradient(self, y):
+        c, g = self.objective.cost_and_gradient(self.full(y))
+        return c, jnp.asarray(self._map(np.size(y) + 1)[1].T) @ g
+
+    def traceable_cost(self):
+        f = self.objective.traceable_cost()
+
+        def cost(y):
+            x_c, M = self._map(y.shape[0] + 1)
+            return f(jnp.asarray(x_c) + jnp.asarray(M) @ y)
+
+        return cost
+
+
+@dataclasses.dataclass(frozen=True)
+class Profile:
+    """A profile: Δχ²(value) = 2(loss − loss_min)/s² on `values` (interface units), its 95 % interval.
+
+    `open`: (lower, upper) True where Δχ² stays below the level up to the search box (or the
+    simulation failed first): the interval's end there is the last value reached, not a bound.
+    `fits` holds, for each value, the re-fitted free parameters. `lowest` is the lowest loss
+    met (below the fit's own when the fit had not reached the optimum).
+    """
+
+    name: str
+    values: np.ndarray
+    delta_chi2: np.ndarray
+    interval: tuple
+    fits: tuple = ()
+    open: tuple = (False, False)
+    lowest: float = float("nan")
+
+
+def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, solver, covariance=None,
+                 level=LEVEL_95, max_points=6, report=None):
+    """Walk c = aᵀx from its optimum to both sides, re-fitting the rest at each point.
+
+    Each re-fit starts from the previous point's optimum, moved along the Gauss–Newton
+    conditional mean (Σa/aᵀΣa per unit of c) when `covariance` (fit units) is given. The step
+    starts at `step0` and doubles after a point that raised Δχ² by less than 0.5 (flat
+    profiles are crossed fast); a side ends once Δχ² > level (closed), at c_lo/c_hi (open), when
+    a simulation fails (open) or after `max_points`. Returns (c values, costs, full optima,
+    (open_lo, open_hi)), sorted by c, the optimum included.
+    """
+    x_best = np.asarray(x_best, float)
+    w = np.zeros(x_best.size)
+    for i, a in weights.items():
+        w[i] = a
+    c_best = float(w @ x_best)
+    direction = None
+    if covariance is not None and np.all(np.isfinite(covariance)):
+        sw = covariance @ w
+        if float(w @ sw) > 0:
+            direction = sw / float(w @ sw)
+    points = [(c_best, float(loss_best), x_best)]
+    opened = []
+    for side, edge in ((1.0, c_hi), (-1.0, c_lo)):
+        c, x, step, last_delta, is_open = c_best, x_best, float(step0), 0.0, True
+        for _ in range(max_points):
+            c_new = c + side * step
+            at_edge = side * (c_new - edge) >= 0
+            c_new = edge if at_edge else c_new
+            guess = x + (direction * (c_new - c) if direction is not None else 0.0)
+            pinned = Pinned(objective, weights, c_new)
+            y, info = solver.run(pinned, pinned.reduce(guess), progress=False)
+            r = np.asarray(info["residuals"])
+            cost = 0.5 * float(r @ r)
+            if not np.isfinite(cost):
+                break
+            x, c = pinned.full(y), c_new
+            points.append((c, cost, x))
+            delta = 2.0 * (cost - loss_best) / s2
+            if report is not None:
+                report(c, cost, delta)
+            if delta > level:
+                is_open = False
+                break
+            if at_edge:
+                break
+            if delta - last_delta < 0.5:
+                step *= 2.0
+            last_delta = delta
+        opened.append(is_open)
+    points.sort(key=lambda p: p[0])
+    return (np.asarray([p[0] for p in points]), np.asarray([p[1] for p in points]), [p[2] for p in points],
+            (opened[1], opened[0]))
+
+
+def crossing(c, delta, level=LEVEL_95):
+    """The 95 % interval (lo, hi) of c where Δχ² ≤ level around the minimum: each end between the
+    last point below and the first above, interpolated in √Δχ² (linear for a quadratic profile);
+    NaN where the points do not cross."""
+    c, delta = np.asarray(c, float), np.maximum(np.asarray(delta, float), 0.0)
+    i0 = int(np.nanargmin(delta))
+    root = math.sqrt(level)
+
+    def between(i, j):  # delta[i] <= level < delta[j]
+        a, b = math.sqrt(delta[i]), math.sqrt(delta[j])
+        return float(c[i] + (root - a) / (b - a) * (c[j] - c[i]))
+
+    lo = hi = float("nan")
+    for i in range(i0, 0, -1):
+        if delta[i - 1] > level >= delta[i]:
+            lo = between(i, i - 1)
+            break
+    for i in range(i0, len(c) - 1):
+        if delta[i + 1] > level >= delta[i]:
+            hi = between(i, i + 1)
+            break
+    return lo, hi
+
+
+@dataclasses.dataclass(frozen=True)
+class Profiles:
+    """95 % profile-likelihood intervals of every free parameter (and of `COMBINATIONS`).
+
+    **Fields:**
+    - `level`: Δχ² threshold (3.84: 95 % for one parameter).
+    - `max_points`: re-fits per side at most.
+    - `combinations`: also profile the identifiable combinations whose factors are all free
+      and fitted in log space (s0·σ_prot,max).
+    - `solver`: the re-fits' local solver (few iterations: each starts next to its answer).
+    """
+
+    level: float = LEVEL_95
+    max_points: int = 6
+    combinations: bool = True
+    solver: LevenbergMarquardt = LevenbergMarquardt(max_iter=6)
+
+    def targets(self, problem):
+        """{name: ({index: weight}, to interface units, unit)} of what is profiled."""
+        out = {}
+        for i, name in enumerate(problem.free):
+            out[name] = ({i: 1.0}, lambda u, n=name: float(problem.from_u(n, u)), None)
+        if self.combinations:
+            for name, (factors, unit) in COMBINATIONS.items():
+                if all(f in problem.free and f not in problem.bounds for f in factors):
+                    out[name] = ({problem.free.index(f): 1.0 for f in factors}, math.exp, unit)
+        return out
+
+    def profile(self, problem, result, objective, box, name, progress=False):
+        """The `Profile` of one target of `targets` within `box` (fit units of the free parameters)."""
+        weights, to_value, _ = self.targets(problem)[name]
+        lo_u, hi_u = np.asarray(box[0]), np.asarray(box[1])
+        w = np.zeros(problem.n_free)
+        for i, a in weights.items():
+            w[i] = a
+        c_lo, c_hi = float(w @ np.where(w > 0, lo_u, hi_u)), float(w @ np.where(w > 0, hi_u, lo_u))
+        cov = result.covariance_x
+        se = math.sqrt(max(float(w @ cov[:problem.n_free, :problem.n_free] @ w), 0.0)) if cov is not None else 0.05
+        step0 = min(max(se if np.isfinite(se) else 0.05, 0.01), 0.25)
+
+        def report(c, cost, delta):
+            if progress:
+                print(f"  {name} = {to_value(c):.6g}: loss {cost:.6e}  Δχ² {delta:.2f}", flush=True)
+
+        x = np.asarray(result.x, float)
+        full_w = {i: a for i, a in weights.items()}
+        c, costs, optima, opened = profile_walk(
+            objective, x, result.loss, result.residual_variance, full_w, min(c_lo, float(w @ x[:problem.n_free])),
+            max(c_hi, float(w @ x[:problem.n_free])), step0, self.solver,
+            covariance=cov, level=self.level, max_points=self.max_points, report=report)
+        lowest = float(np.min(costs))
+        delta = 2.0 * (costs - min(lowest, result.loss)) / result.residual_variance
+        lo, hi = crossing(c, delta, self.level)
+        lo_open, hi_open = opened[0] and not np.isfinite(lo), opened[1] and not np.isfinite(hi)
+        lo = c[0] if not np.isfinite(lo) else lo
+        hi = c[-1] if not np.isfinite(hi) else hi
+        values = np.asarray([to_value(v) for v in c])
+        return Profile(name, values, delta, (to_value(lo), to_value(hi)),
+                       tuple(problem.values(jnp.asarray(o)) for o in optima), (bool(lo_open), bool(hi_open)), lowest)
+
+    def attach(self, problem, result, objective, box, progress=False):
+        """`result` with `intervals`, `intervals_open`, `combinations`, `profiles` and `std_error_flags`."""
+        intervals, opened, combos, profiles, flags = {}, {}, {}, {}, []
+        targets = self.targets(problem)
+        lowest = result.loss
+        for name, (_, _, unit) in targets.items():
+            if progress:
+                print(f"profile likelihood of {name} ...", flush=True)
+            p = self.profile(problem, result, objective, box, name, progress)
+            lowest = min(lowest, p.lowest)
+            profiles[name] = {"values": p.values.tolist(), "delta_chi2": p.delta_chi2.tolist(),
+                              "open": list(p.open)}
+            if unit is None:
+                intervals[name], opened[name] = p.interval, p.open
+                if _disagrees(result.values[name], result.std_errors[name], p.interval, p.open):
+                    flags.append(name)
+            else:
+                value = math.prod(result.values[f] for f in COMBINATIONS[name][0])
+                combos[name] = {"value": value, "interval": list(p.interval), "open": list(p.open), "unit": unit}
+        message = result.message
+        if lowest < result.loss - 0.05 * result.residual_variance:
+            message += (f"; a profile found a lower loss ({lowest:.6g} < {result.loss:.6g}): the fit had not "
+                        "reached the optimum, and the intervals are relative to the lower loss")
+        return dataclasses.replace(result, intervals=intervals, intervals_open=opened, combinations=combos,
+                                   profiles=profiles, std_error_flags=tuple(flags), message=message)
+
+
+def _disagrees(value, se, interval, opened, factor=2.0):
+    """Whether the Gauss–Newton 95 % interval (±1.96 SE in log space) and the profile's differ
+    in width by more than `factor` (always, when the profile is open)."""
+    if any(opened) or not (se > 0 and np.isfinite(se)):
+        return True
+    gn = value * (math.exp(1.96 * se / value) - math.exp(-1.96 * se / value))
+    width = interval[1] - interval[0]
+    return not (gn / factor <= width <= gn * factor)
+
+
+def profile_path(objective, x_best, index, grid, solver, report=None, done=None):
+    """Minimum cost over the other unknowns at each `grid` value of unknown `index` (fit units).
+
+    Walks outwards from the grid value nearest `x_best[index]`, each re-fit starting from its
+    neighbour's optimum; `report(i, cost)` is called after each. A side's walk ends early once
+    `done(offset, cost)` is true (offset: grid points from the start, |i − i0|); the points not
+    reached stay NaN (cost) and None (optimum). Returns (costs, optima as full vectors).
+    """
+    grid = np.asarray(grid, float)
+    i0 = int(np.argmin(np.abs(grid - x_best[index])))
+    costs, optima = [np.nan] * grid.size, [None] * grid.size
+    for order in (range(i0, grid.size), range(i0 - 1, -1, -1)):
+        y = np.delete(np.asarray(x_best, float), index)
+        for i in order:
+            pinned = Pinned(objective, index, grid[i])
+            y, info = solver.run(pinned, y, progress=False)
+            r = np.asarray(info["residuals"])
+            costs[i], optima[i] = 0.5 * float(r @ r), pinned.full(y)
+            if report is not None:
+                report(i, costs[i])
+            if done is not None and done(abs(i - i0), costs[i]):
+                break
+    return np.asarray(costs), optima
+
+
+def profile_likelihood(problem, result, name, values=None, profiles=Profiles(), spread=3.0, progress=False):
+    """The `Profile` of one free parameter (or combination) of a `FitResult`.
+
+    By default the adaptive walk of `Profiles` within the global search's box (start·spread^±1);
+    with `values` (interface units) the re-fits at exactly those values (`profile_path`).
+    """
+    from .fitter import Objective
+    from .search import search_box
+
+    targets = profiles.targets(problem)
+    if name not in targets:
+        raise ValueError(f"{name!r} is not a fitted parameter or combination of this result ({', '.join(targets)})")
+    if problem.n_free + problem.n_curves < 2:
+        raise ValueError("a profile needs at least two unknowns")
+    objective = Objective(problem, result.x[problem.n_free:], result.max_steps)
+    if values is None:
+        return profiles.profile(problem, result, objective, search_box(problem, spread), name, progress)
+    if name not in problem.free:
+        raise ValueError(f"profile values are for a free parameter; {name!r} is not one ({', '.join(problem.free)})")
+    index = problem.free.index(name)
+    values = np.sort(np.asarray(values, float))
+    grid = np.asarray([float(problem.to_u(name, v)) for v in values])
+    costs, optima = profile_path(objective, np.asarray(result.x), index, grid, profiles.solver)
+    delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / result.residual_variance
+    lo, hi = crossing(values, delta, profiles.level)
+    return Profile(name, values, delta, (lo, hi), tuple(problem.values(jnp.asarray(x)) for x in optima),
+                   (not np.isfinite(lo), not np.isfinite(hi)), float(np.nanmin(costs)))

@@ -1,16 +1,19 @@
 """`jaxspread fit` and `jaxspread demo` (registered by the console script, `jaxspread_cli`).
 
 - `jaxspread fit DATA.csv --model M --free a,b,c --out DIR [--set name=value ...]` fits the
-  model to the curves and writes `DIR/fit.json`, `DIR/fit.png` and, after every iteration and
-  before it is printed, `DIR/fit_state.json`; `--resume` continues from that state (the same
-  options are required). `--profile` adds profile likelihoods (`DIR/profiles.png`, in fit.json).
+  model to the curves (a global search of `--starts` starts, the best `--polish` refined, then
+  95 % profile-likelihood intervals unless `--no-intervals`) and writes `DIR/fit.json`,
+  `DIR/fit.png`, `DIR/waterfall.png`, `DIR/profiles.png` and, after every iteration and before
+  it is printed, `DIR/fit_state.json`; `--resume` continues from that state (the same options
+  are required).
 - `jaxspread demo [--out DIR]`: the main job on the bundled synthetic example data: the paper's
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
 
 Every option and the data are checked before the output folder is created. Exit status 2 for
-bad options or data (one line naming the problem), 1 if the fit did not converge, 130 on Ctrl-C
-(the last state stays in `DIR/fit_state.json` for `--resume`).
+bad options or data (one line naming the problem), 3 if the best fit stalled (no step lowers the
+loss while the gradient is not small: not an optimum), 1 if it failed otherwise or ran out of
+iterations, 130 on Ctrl-C (the last state stays in `DIR/fit_state.json` for `--resume`).
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ from .data import DataError, load_curves
 
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
-RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts", "n_free",
-                  "bond_width", "solver")
+RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
+                  "n_free", "bond_width", "solver", "starts", "polish")
+EXIT_STALLED = 3
 
 
 class FitError(ValueError):
@@ -95,7 +99,7 @@ def load_state(args, path):
     try:
         saved = json.loads(path.read_text())
         options, state = saved["options"], saved["state"]
-        int(state["iteration"])
+        len(state["screening"]["x"])
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise FitError(f"--resume: {path} is not a readable fit state ({type(e).__name__}); "
                        "rerun without --resume") from None
@@ -120,64 +124,83 @@ def prepare(args, curves):
 
 
 def run_fit(args, problem, state, out):
-    """Fit with progress and state file; write fit.json and fit.png. Returns the result.
+    """Fit with progress and state file; write fit.json and the plots. Returns the result.
 
     The state is written after every iteration, before its line is printed, so an interrupted
     fit can always resume from the last iteration shown.
     """
-    from jaxspread import plotting
-
-    from .fitter import fit, profile_likelihood
-    from .plots import plot_fit
+    from .fitter import fit
+    from .intervals import Profiles
+    from .plots import plot_fit, plot_profiles, plot_waterfall
+    from .search import MultiStart
     from .solvers import LevenbergMarquardt, OptaxSolver
 
     solver = LevenbergMarquardt(max_iter=args.max_iter) if args.solver == "lm" else OptaxSolver(max_iter=args.max_iter)
+    search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts))
     state_path = out / STATE_FILE
     if state is not None:
-        print(f"resuming from iteration {state['iteration']} ({state_path})", flush=True)
-    print(f"fitting {', '.join(problem.free)} and {problem.n_curves} onsets to {problem.n_data} points "
-          f"at {len(problem.densities)} densities ({type(solver).__name__}); compiling…", flush=True)
-    shown = len(state["history"]) if state else 0
+        done = len(state.get("polished", []))
+        print(f"resuming ({state_path}): screening kept, {done} local fit(s) done", flush=True)
 
     def save_state(s):
-        nonlocal shown
         output.write_json(state_path, {"options": _options(args), "state": s})
-        for i, loss in enumerate(s["history"][shown:], start=shown):
-            print(f"  iteration {i:3d}  loss {loss:.6e}{'  (start)' if i == 0 else ''}", flush=True)
-        shown = len(s["history"])
 
-    result = fit(problem, solver=solver, state=state, callback=save_state, progress=False)
+    result = fit(problem, solver=solver, search=search, intervals=None if args.no_intervals else Profiles(),
+                 state=state, callback=save_state, progress=True)
     payload = result.to_json()
     payload["model"] = problem.model.name
     payload["data"] = str(args.data)
-    if args.profile:
-        profiles = {}
-        for name in problem.free:
-            print(f"profile likelihood of {name} ...", flush=True)
-            profiles[name] = profile_likelihood(problem, result, name, progress=True)
-        payload["profiles"] = {n: {"values": p.values.tolist(), "delta_chi2": p.delta_chi2.tolist(),
-                                   "interval95": list(p.interval)} for n, p in profiles.items()}
-        plotting.plot_profiles(out / "profiles.png", {n: (p.values, p.delta_chi2) for n, p in profiles.items()})
     output.write_json(out / "fit.json", payload)
     plot_fit(problem, result, out / "fit.png")
+    plot_waterfall(result, out / "waterfall.png")
+    if result.profiles:
+        plot_profiles(result, out / "profiles.png")
     return result
 
 
+def _interval_text(lo, hi, opened):
+    lo_text = f"<{lo:.4g}" if opened[0] else f"{lo:.4g}"
+    hi_text = f">{hi:.4g}" if opened[1] else f"{hi:.4g}"
+    return f"[{lo_text}, {hi_text}]"
+
+
 def format_result(result, truth=None):
-    lines = [f"{'parameter':>16} {'value':>12} {'std error':>12}" + (f" {'true':>10}" if truth else "")]
+    """The fit as a table: value, 95 % profile interval (first: the uncertainty to read), the
+    Gauss–Newton standard error (`!` where it disagrees with the profile by more than 2×)."""
+    has = bool(result.intervals)
+    head = f"{'parameter':>18} {'value':>11}" + (f" {'95 % interval (profile)':>26}" if has else "")
+    lines = [head + f" {'std error':>11}" + (f" {'true':>10}" if truth else "")]
     for n in result.names:
-        row = f"{n:>16} {result.values[n]:12.5g} {result.std_errors[n]:12.3g}"
+        row = f"{n:>18} {result.values[n]:11.5g}"
+        if has:
+            row += f" {_interval_text(*result.intervals[n], result.intervals_open[n]):>26}"
+        flag = "!" if n in result.std_error_flags else " "
+        row += f" {result.std_errors[n]:10.3g}{flag}"
         if truth:
             row += f" {truth.get(n, float('nan')):10.5g}"
         lines.append(row)
-    lines.append(f"loss {result.loss:.5g}, {result.iterations} iterations, {result.message}, "
-                 f"{result.wall_time:.0f} s")
+    for n, c in result.combinations.items():
+        row = f"{n:>18} {c['value']:11.5g} {_interval_text(*c['interval'], c['open']):>26}"
+        lines.append(row + f" {'':11} {c['unit']} (the identifiable combination)")
+    if has:
+        lines.append("intervals: Δχ² ≤ 3.84 on the profile likelihood; < or > marks an end open to the search box"
+                     + ("; ! the standard error disagrees with the profile by more than 2×" if result.std_error_flags
+                        else ""))
+    n_conv = sum(o["outcome"] == "converged" for o in result.optima)
+    lines.append(f"loss {result.loss:.6g} ({result.outcome}: {result.message}); {len(result.starts)} starts, "
+                 f"{len(result.optima)} polished ({n_conv} converged), losses "
+                 + ", ".join(f"{o['loss']:.6g}" for o in result.optima) + f"; {result.wall_time:.0f} s")
     if len(result.names) > 1:
         c = np.asarray(result.correlation)
         pairs = [f"{a}–{b} {c[i, j]:+.2f}" for i, a in enumerate(result.names)
                  for j, b in enumerate(result.names) if j > i]
-        lines.append("correlations: " + ", ".join(pairs))
+        lines.append("correlations (Gauss–Newton): " + ", ".join(pairs))
     return "\n".join(lines)
+
+
+def exit_status(result):
+    """0 converged, 3 stalled (not an optimum), 1 otherwise (failed, out of iterations)."""
+    return {"converged": 0, "stalled": EXIT_STALLED}.get(result.outcome, EXIT_FAILED)
 
 
 def _interrupted(command, out):
@@ -211,8 +234,8 @@ def _cmd_fit(args):
             print(f"note: skipped line {s.row} ({s.reason})", flush=True)
         result = run_fit(args, problem, state, out)
         print(format_result(result))
-        print(f"wrote {out / 'fit.json'} and {out / 'fit.png'}")
-        return 0 if result.converged else 1
+        print(f"wrote {out / 'fit.json'}, fit.png, waterfall.png" + (", profiles.png" if result.profiles else ""))
+        return exit_status(result)
 
     return _guarded("fit", args, work)
 
@@ -237,7 +260,13 @@ def _add_common(p):
                    help="Levenberg–Marquardt (default) or optax Adam + L-BFGS")
     p.add_argument("--max-iter", type=number(1, 10000, integer=True), default=20, metavar="N",
                    help="iterations (default %(default)s)")
-    p.add_argument("--profile", action="store_true", help="also compute profile likelihoods")
+    p.add_argument("--starts", type=number(1, 4096, integer=True), default=16, metavar="N",
+                   help="starts of the global search (Sobol' design over start·3^±1 in log space, or the "
+                   "bounds; 1: a local fit from the start; default %(default)s)")
+    p.add_argument("--polish", type=number(1, 64, integer=True), default=3, metavar="K",
+                   help="best starts refined by the local solver (default %(default)s)")
+    p.add_argument("--no-intervals", action="store_true",
+                   help="skip the 95 %% profile-likelihood intervals (Gauss–Newton errors only)")
     p.add_argument("--resume", action="store_true", help=f"continue from DIR/{STATE_FILE}")
 
 
@@ -275,8 +304,9 @@ def _cmd_demo(args):
         truth = {n: getattr(Params(), n) for n in result.names}
         print("\nfit (truth: the population median the synthetic cells were drawn around)")
         print(format_result(result, truth))
-        print(f"\nwrote {out}/summary.png, fit.json, fit.png in {time.perf_counter() - t_start:.0f} s")
-        return 0 if result.converged else 1
+        print(f"\nwrote {out}/summary.png, fit.json, fit.png, waterfall.png"
+              + (", profiles.png" if result.profiles else "") + f" in {time.perf_counter() - t_start:.0f} s")
+        return exit_status(result)
 
     return _guarded("demo", args, work)
 
@@ -284,7 +314,8 @@ def _cmd_demo(args):
 def add_demo(subparsers):
     p = subparsers.add_parser("demo", help="the main job on the bundled example data: analysis and fit",
                               description="Sigmoid analysis and a discrete-model fit of the bundled "
-                              "synthetic RICM data; writes summary.png, fit.json, fit.png.")
+                              "synthetic RICM data; writes summary.png, fit.json, fit.png, waterfall.png, "
+                              "profiles.png.")
     p.add_argument("--out", default="jaxspread_demo_out", metavar="DIR",
                    help="output directory (default: %(default)s)")
     p.add_argument("--model", default="discrete", help=argparse.SUPPRESS)

@@ -103,8 +103,8 @@ def test_resume_with_other_options_names_them(data, tmp_path, capsys):
     out.mkdir()
     args = build_parser().parse_args(_fit_argv(data, out, "--set", "t0=50"))
     options = {k: getattr(args, k) for k in ("data", "model", "free", "set", "bounds", "prior", "shifts",
-                                             "n_free", "bond_width", "solver")}
-    (out / STATE_FILE).write_text(json.dumps({"options": options, "state": {"iteration": 1}}))
+                                             "n_free", "bond_width", "solver", "starts", "polish")}
+    (out / STATE_FILE).write_text(json.dumps({"options": options, "state": {"screening": {"x": [], "loss": []}}}))
     assert main(_fit_argv(data, out, "--set", "t0=60", "--shifts", "1", "--resume")) == 2
     line = _one_line(capsys.readouterr().err)
     assert "written with other --set;" in line
@@ -114,7 +114,7 @@ def test_resume_with_other_options_names_them(data, tmp_path, capsys):
 
 def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, tmp_path):
     out = tmp_path / "o"
-    argv = _fit_argv(data, out, "--max-iter", "50")
+    argv = _fit_argv(data, out, "--max-iter", "50", "--starts", "4")
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
     proc = subprocess.Popen([sys.executable, "-m", "jaxspread", *argv], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, preexec_fn=interactive_sigint)
@@ -129,10 +129,12 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
         _, stderr = proc.communicate(timeout=300)
     finally:
         proc.kill()
-    assert saved is not None and saved["state"]["iteration"] >= 1, stderr[-3000:]
+    assert saved is not None and saved["state"]["current"]["iteration"] >= 1, stderr[-3000:]
     assert proc.returncode == 130, stderr[-3000:]
     lines = stderr.strip().splitlines()
     assert lines == [f"jaxspread fit: interrupted: the last state is in {out / STATE_FILE} "
                      "(continue with --resume)"]
     state = load_state(build_parser().parse_args(argv + ["--resume"]), out / STATE_FILE)
-    assert state["iteration"] >= 1 and len(state["history"]) == state["iteration"] + 1
+    assert len(state["screening"]["x"]) == 4 and state["polished"] == []
+    current = state["current"]
+    assert current["iteration"] >= 1 and len(current["history"]) == current["iteration"] + 1

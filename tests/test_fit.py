@@ -1,22 +1,19 @@
 """Parameter recovery by `fitting.fit`, and the `jaxspread fit` command line.
 
 Data are simulated with the discrete model at known (s0, t0, σ_prot,max) at two ligand densities,
-sampled every 2 s with 3 % multiplicative noise and arbitrary time origins. From a start 30 % off
-in every parameter (and onsets from the sigmoid alignment) the Levenberg–Marquardt fit runs once
+sampled every 2 s with 3 % multiplicative noise and arbitrary time origins. From a start 40 % off
+in every parameter the default fit (global search, local polish, profile intervals) runs once
 (module fixture, `slow`); then:
 
-- the fitter did its job: its cost is no higher than the cost at the true parameters and
-  onsets, the onsets are recovered within 3 s, and the product s0·σ_prot,max (the protrusive
-  force per unit length of contact line, which the curves fix: notebook 03) within 5 %
-  (strict xfail: the fit stops in a local minimum);
-- s0 and σ_prot,max: the fit converges and each lies within 5 % and within two of its reported
-  standard errors of the truth;
-- t0 to the same 5 %: not met (strict xfail). Data of this kind do not fix t0 to 5 %: s0 and
-  σ_prot,max make up for it, so its profile likelihood is nearly flat over ±30 %
-  (`benchmarks/recovery_design.py --profile` computes it).
+- the global search did its job: its loss is within 0.5 % of the loss of a local fit started at
+  the truth, the onsets are recovered within 3 s and the product s0·σ_prot,max (the protrusive
+  force per unit length of contact line, which the curves fix: notebook 03) within 5 %;
+- s0 and σ_prot,max lie within 5 % of the truth, and every 95 % profile interval (and that of
+  the product) holds its fitted value and is closed or open as its profile says; t0 to 5 %
+  is not met (strict xfail): s0 and σ_prot,max make up for it, which its wide interval shows.
 
 The command line: bad options exit with status 2 before any simulation; a fit writes fit.json and
-`--resume` continues it (`slow`: two Levenberg–Marquardt runs, each compiling the Jacobian).
+`--resume` continues it (`slow`).
 """
 
 import json
@@ -26,13 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit, write_curves
-from fitting.fitter import Objective
+from fitting import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit, write_curves
 from jaxspread import Config, Params, get_model, make_simulator
 from jaxspread_cli import main
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
-START = {"s0": 0.7 * 1.3, "t0": 50.0 * 0.7, "sigma_prot_max": 3200.0 * 1.3}
+START = {"s0": 0.7 * 1.4, "t0": 50.0 * 0.6, "sigma_prot_max": 3200.0 * 1.4}
 CONFIG = Config(n_free=12, n_disk=6, max_steps=2000)
 ONSETS = {300.0: 20.0, 3000.0: 35.0}
 
@@ -59,53 +55,52 @@ def synthetic():
     return make_synthetic()
 
 
+def _problem(data, model, start):
+    return FitProblem(data, model, tuple(TRUTH), start=Params(**start), config=CONFIG,
+                      errors=ErrorModel(absolute=0.5, relative=0.03))
+
+
 @pytest.fixture(scope="module")
 def recovery(synthetic):
     model, data = synthetic
-    problem = FitProblem(data, model, tuple(TRUTH), start=Params(**START), config=CONFIG,
-                         errors=ErrorModel(absolute=0.5, relative=0.03))
+    problem = _problem(data, model, START)
     result = fit(problem)
-    print({n: (result.values[n], result.std_errors[n]) for n in TRUTH}, result.onsets, result.message)
+    print({n: (result.values[n], result.intervals.get(n)) for n in TRUTH}, result.onsets, result.message)
     return problem, data, result
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="Levenberg–Marquardt from 30 % off stops in a local minimum above the "
-                   "truth's cost (t0 far from its true value): it needs a global search over starts")
-def test_fit_reaches_the_cost_of_the_truth_and_recovers_onsets_and_force(recovery):
+def test_global_search_reaches_the_loss_of_the_fit_from_the_truth(recovery, synthetic):
     problem, data, result = recovery
-    truth = problem.pack(Params(**TRUTH), [ONSETS[c.density] for c in data])
-    objective = Objective(problem, truth[problem.n_free:], result.max_steps)
-    cost_at_truth = objective.cost(truth)
-    print(f"cost: fit {result.loss:.2f}, truth {cost_at_truth:.2f}")
-    assert result.loss <= cost_at_truth + 1.0
+    from_truth = fit(_problem(data, synthetic[0], TRUTH), search=MultiStart(starts=1, polish=1), intervals=None)
+    print(f"loss: global search from 40 % off {result.loss:.3f}, local fit from the truth {from_truth.loss:.3f}")
+    assert result.loss <= 1.005 * from_truth.loss
+    assert len(result.starts) == MultiStart().starts and len(result.optima) == MultiStart().polish
     for c in data:
         assert abs(result.onsets[c.cell_id] - ONSETS[c.density]) < 3.0
     force = result.values["s0"] * result.values["sigma_prot_max"]
     assert abs(force / (TRUTH["s0"] * TRUTH["sigma_prot_max"]) - 1) < 0.05, force
-    assert np.allclose(np.diag(result.correlation), 1.0)
-
-
-def _recovered(result, name):
-    value, se, true = result.values[name], result.std_errors[name], TRUTH[name]
-    assert 0 < se < 0.3 * true, (name, se)
-    assert abs(value / true - 1) < 0.05, (name, value, true)
-    assert abs(value - true) < 2 * se, (name, value, se, true)
 
 
 @pytest.mark.slow
-def test_fit_converges_and_recovers_s0_and_sigma_prot_max(recovery):
+def test_intervals_hold_the_fit_and_s0_sigma_are_recovered(recovery):
     _, _, result = recovery
-    assert result.converged, result.message
-    _recovered(result, "s0")
-    _recovered(result, "sigma_prot_max")
+    assert result.outcome in ("converged", "stalled"), result.message
+    for name in TRUTH:
+        lo, hi = result.intervals[name]
+        assert lo < result.values[name] < hi, (name, lo, hi)
+        assert name in result.profiles and len(result.profiles[name]["values"]) >= 3
+    combo = result.combinations["s0*sigma_prot_max"]
+    assert combo["interval"][0] < combo["value"] < combo["interval"][1]
+    for name in ("s0", "sigma_prot_max"):
+        assert abs(result.values[name] / TRUTH[name] - 1) < 0.05, (name, result.values[name])
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="t0 is not recovered to 5 %: its profile likelihood on these data is "
-                   "nearly flat over ±30 % (s0 and σ_prot,max make up for it); see the module docstring")
+@pytest.mark.xfail(strict=True, reason="t0 is not recovered to 5 %: s0 and σ_prot,max make up for it; its "
+                   "profile interval is wide (see the module docstring)")
 def test_fit_recovers_t0(recovery):
-    _recovered(recovery[2], "t0")
+    assert abs(recovery[2].values["t0"] / TRUTH["t0"] - 1) < 0.05
 
 
 def test_fit_cli_rejects_bad_options(tmp_path, capsys):
@@ -143,12 +138,14 @@ def test_fit_json_keys_and_resume(tmp_path, synthetic):
     write_curves(path, data)
     out = tmp_path / "fit"
     common = ["fit", str(path), "--model", "discrete", "--free", "s0,sigma_prot_max", "--n-free", "12",
-              "--out", str(out)]
+              "--starts", "3", "--polish", "1", "--no-intervals", "--out", str(out)]
     main(common + ["--max-iter", "1"])
     first = json.loads((out / "fit.json").read_text())
-    for key in ("values", "std_errors", "covariance", "loss", "iterations", "converged"):
+    for key in ("values", "intervals", "std_errors", "covariance", "loss", "iterations", "converged", "outcome",
+                "optima", "starts"):
         assert key in first
     assert first["iterations"] == 1 and (out / "fit.png").stat().st_size > 0
+    assert (out / "waterfall.png").stat().st_size > 0 and len(first["starts"]) == 3
     main(common + ["--max-iter", "2", "--resume"])
     resumed = json.loads((out / "fit.json").read_text())
     assert resumed["iterations"] == 2

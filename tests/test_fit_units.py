@@ -124,7 +124,28 @@ def test_solvers_match_scipy_least_squares(solver):
                         xtol=1e-14, ftol=1e-14, gtol=1e-14)
     x, info = solver.run(problem, x0, progress=False)
     assert info["converged"], info["message"]
-    assert np.max(np.abs(x - ref.x)) < 1e-5
+    # Converged means within a small fraction of a standard error of the optimum.
+    r, J = problem.residuals_and_jacobian(ref.x)
+    se = np.sqrt(np.diag(float(r @ r) / (r.size - 2) * np.linalg.inv(J.T @ J)))
+    assert np.max(np.abs(x - ref.x) / se) < 0.01
+
+
+def test_levenberg_marquardt_reports_a_stall_not_convergence():
+    """A kink at the start (|x| − style loss) stops every damped step while the Gauss–Newton model,
+    fed a gradient that is not small, predicts a large decrease: "stalled", never "converged"."""
+
+    class Kinked:
+        dof = 10
+
+        def residuals(self, x):
+            return np.array([1.0 + 3.0 * abs(x[0])] * 2 + [0.0] * 10)
+
+        def residuals_and_jacobian(self, x):
+            return self.residuals(x), np.array([[3.0], [3.0]] + [[0.0]] * 10)
+
+    x, info = LevenbergMarquardt().run(Kinked(), np.zeros(1), progress=False)
+    assert info["outcome"] == "stalled" and not info["converged"]
+    assert info["message"].startswith("stalled: no step lowers the loss")
 
 
 def test_levenberg_marquardt_resumes_exactly():
@@ -148,12 +169,12 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
     forward[2:4, 0] = np.nan  # the run at s0 + h failed for the points of one density
     steps = []
 
-    def fake_call(which, x, h):
+    def fake_jacobian(x, h):
         steps.append(float(h))
         objective.status = np.array([0, 2]) if float(h) > 0 else np.array([0, 0])
         return np.zeros(n), (forward if float(h) > 0 else backward)
 
-    objective._call = fake_call
+    objective.jacobian_at = fake_jacobian
     _, J = objective.residuals_and_jacobian(np.zeros(p))
     assert steps == [0.03, -0.03]
     assert np.array_equal(J[2:4, 0], [-1.0, -1.0])
@@ -174,7 +195,7 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
 
 def test_profile_path_is_the_minimum_over_the_other_unknowns():
     """Profile of ln T in the exponential rise: each point is a 1-parameter least-squares fit."""
-    from fitting.fitter import Pinned, _interval, profile_path
+    from fitting.intervals import Pinned, crossing, profile_path
 
     problem = Rise()
     best, _ = LevenbergMarquardt().run(problem, np.log([2.0, 5.0]), progress=False)
@@ -183,7 +204,8 @@ def test_profile_path_is_the_minimum_over_the_other_unknowns():
     se = np.sqrt(s2 * np.linalg.inv(J.T @ J)[1, 1])
     grid = best[1] + se * np.linspace(-3.0, 3.0, 25)
     reported = []
-    costs, optima = profile_path(problem, best, 1, grid, LevenbergMarquardt(),
+    # A tight tolerance: this checks the path, to the precision of scipy's reference fits.
+    costs, optima = profile_path(problem, best, 1, grid, LevenbergMarquardt(chi2_tol=1e-10),
                                  report=lambda i, c: reported.append(i))
     assert reported == list(range(12, 25)) + list(range(11, -1, -1))  # outwards from the best
     for g, c, x in zip(grid, costs, optima):
@@ -195,64 +217,96 @@ def test_profile_path_is_the_minimum_over_the_other_unknowns():
     assert y[0] == pytest.approx(optima[20][0], abs=1e-5)
     assert int(np.argmin(costs)) == 12 and np.all(np.diff(costs[12:]) > 0) and np.all(np.diff(costs[:13]) < 0)
     # Near a quadratic minimum the Δχ² = 3.84 interval is ±1.96 Gauss–Newton standard errors.
-    lo, hi = _interval(grid, 2.0 * (costs - costs.min()) / s2, 3.84)
+    lo, hi = crossing(grid, 2.0 * (costs - costs.min()) / s2, 3.84)
     assert lo == pytest.approx(best[1] - 1.96 * se, abs=0.05 * se)
     assert hi == pytest.approx(best[1] + 1.96 * se, abs=0.05 * se)
 
 
-def test_profile_likelihood_of_a_linear_problem_is_the_gauss_newton_parabola(monkeypatch):
-    """`profile_likelihood` end to end on residuals linear in the unknowns (an exact parabola)."""
-    from fitting import fitter as fit_module
-    problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
-    rng = np.random.default_rng(3)
-    n, p = problem.data_mask().size, problem.n_free + problem.n_curves
-    M = rng.standard_normal((n, p)) * 5.0
-    x_true = problem.pack(problem.start, [1.0, -2.0])
-    b = M @ x_true + rng.standard_normal(n)
+Z95 = np.sqrt(3.84)  # Δχ² = 3.84 on an exact parabola
 
-    class Linear:
-        def residuals(self, x):
-            return M @ np.asarray(x) - b
 
-        def residuals_and_jacobian(self, x, covariance=False):
-            return self.residuals(x), M
+class Linear:
+    """Residuals linear in the unknowns, r = Mx − b: every profile is an exact parabola."""
 
-    monkeypatch.setattr(fit_module, "Objective", lambda *args: Linear())
-    x_best = np.linalg.lstsq(M, b, rcond=None)[0]
-    r = M @ x_best - b
-    info = {"residuals": r, "jacobian": M, "history": [0.5 * r @ r], "iterations": 1, "converged": True,
-            "message": "converged"}
-    result = fit_module._result(problem, x_best, info, "test", 100, 0.0)
-    prof = fit_module.profile_likelihood(problem, result, "t0", n_points=25, width=3.0)
-    se_u = result.std_errors["t0"] / result.values["t0"]  # the standard error of ln t0
-    z = (np.log(prof.values) - x_best[1]) / se_u
-    assert np.allclose(z, np.linspace(-3.0, 3.0, 25))
-    assert np.allclose(prof.delta_chi2, z**2, atol=1e-6)
-    lo, hi = prof.interval
-    assert np.log(lo) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
-    assert np.log(hi) == pytest.approx(x_best[1] + 1.96 * se_u, abs=0.02 * se_u)
-    # Each grid point carries the re-fitted s0: the conditional least-squares optimum.
-    A, B = np.delete(M, 1, axis=1), M[:, 1]
+    def __init__(self, problem, seed=3):
+        rng = np.random.default_rng(seed)
+        n, p = problem.data_mask().size, problem.n_free + problem.n_curves
+        self.M = rng.standard_normal((n, p)) * 5.0
+        self.b = self.M @ problem.pack(problem.start, [1.0, -2.0]) + rng.standard_normal(n)
+        self.fail_above = None  # (index, value): NaN residuals where x[index] > value
+
+    def residuals(self, x):
+        x = np.asarray(x)
+        bad = self.fail_above is not None and x[self.fail_above[0]] > self.fail_above[1]
+        return self.M @ x - self.b + (np.nan if bad else 0.0)
+
+    def residuals_and_jacobian(self, x, covariance=False):
+        return self.residuals(x), self.M
+
+    def result(self, problem):
+        from fitting.fitter import _result
+
+        x = np.linalg.lstsq(self.M, self.b, rcond=None)[0]
+        r = self.M @ x - self.b
+        info = {"residuals": r, "jacobian": self.M, "history": [0.5 * r @ r], "iterations": 1,
+                "converged": True, "outcome": "converged", "message": "converged"}
+        return _result(problem, x, info, "test", 100, 0.0)
+
+
+def test_profile_intervals_of_a_linear_problem_are_the_gauss_newton_ones():
+    """The adaptive profiles on exact parabolas: ±1.96 standard errors, for a parameter and for a
+    combination aᵀu (its variance aᵀΣa); each point is the conditional least-squares optimum."""
+    from fitting.intervals import Profiles
+
+    problem = FitProblem(_curves(), "discrete", ("s0", "sigma_prot_max"))
+    linear = Linear(problem)
+    result = linear.result(problem)
+    box = (np.full(2, -50.0), np.full(2, 50.0))
+    out = Profiles().attach(problem, result, linear, box)
+    cov_u = result.covariance_x[:2, :2]
+    for i, name in enumerate(problem.free):
+        se_u = np.sqrt(cov_u[i, i])
+        lo, hi = np.log(out.intervals[name])
+        assert lo == pytest.approx(result.x[i] - Z95 * se_u, abs=1e-6 * se_u)
+        assert hi == pytest.approx(result.x[i] + Z95 * se_u, abs=1e-6 * se_u)
+        assert out.intervals_open[name] == (False, False)
+        prof = out.profiles[name]
+        z = (np.log(prof["values"]) - result.x[i]) / se_u
+        assert np.allclose(prof["delta_chi2"], z**2, atol=1e-6) and len(z) >= 5
+    assert out.std_error_flags == ()  # on a parabola the two agree
+    combo = out.combinations["s0*sigma_prot_max"]
+    se_c = np.sqrt(cov_u.sum())
+    c_best = result.x[0] + result.x[1]
+    assert combo["value"] == pytest.approx(np.exp(c_best))
+    assert np.log(combo["interval"]) == pytest.approx([c_best - Z95 * se_c, c_best + Z95 * se_c], abs=1e-6 * se_c)
+    # The re-fits are the conditional optima: with s0 pinned, the rest solve the reduced problem.
+    prof = Profiles().profile(problem, result, linear, box, "s0")
+    A, B = np.delete(linear.M, 0, axis=1), linear.M[:, 0]
     for v, fitted in zip(prof.values, prof.fits):
-        y = np.linalg.lstsq(A, b - B * np.log(v), rcond=None)[0]
-        assert fitted["t0"] == pytest.approx(v) and fitted["s0"] == pytest.approx(np.exp(y[0]), rel=1e-6)
-    # A grid too narrow for the 95 % range (±1 SE) is continued outwards, at its spacing, until
-    # Δχ² passes 3.84 on each side: here at ±2 SE, after 4 steps of 0.5 SE.
-    prof = fit_module.profile_likelihood(problem, result, "t0", n_points=5, width=1.0)
-    z = (np.log(prof.values) - x_best[1]) / se_u
-    assert np.allclose(z, np.linspace(-2.0, 2.0, 9))
-    assert np.log(prof.interval[0]) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
-    assert np.log(prof.interval[1]) == pytest.approx(x_best[1] + 1.96 * se_u, abs=0.02 * se_u)
-    assert len(prof.fits) == 9
-    # Where the simulation fails (NaN residuals beyond +1.2 SE) that side ends at the failure.
-    def failing(self, x):
-        return M @ np.asarray(x) - b + (np.nan if x[1] > x_best[1] + 1.2 * se_u else 0.0)
+        y = np.linalg.lstsq(A, linear.b - B * np.log(v), rcond=None)[0]
+        assert fitted["s0"] == pytest.approx(v) and fitted["sigma_prot_max"] == pytest.approx(np.exp(y[0]), rel=1e-6)
 
-    Linear.residuals = failing
-    prof = fit_module.profile_likelihood(problem, result, "t0", n_points=5, width=1.0)
-    z = (np.log(prof.values) - x_best[1]) / se_u
-    assert np.allclose(z, np.linspace(-2.0, 1.5, 8)) and np.isnan(prof.delta_chi2[-1])
-    assert np.isnan(prof.interval[1])
-    assert np.log(prof.interval[0]) == pytest.approx(x_best[1] - 1.96 * se_u, abs=0.02 * se_u)
+
+def test_profile_ends_open_at_the_search_box_and_where_the_simulation_fails():
+    from fitting.intervals import Profiles
+
+    problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
+    linear = Linear(problem)
+    result = linear.result(problem)
+    se_u = np.sqrt(result.covariance_x[1, 1])
+    x1 = result.x[1]
+    # A box that ends 1 SE above the optimum: the upper end is open, at the box.
+    box = (np.full(2, -50.0), np.array([50.0, x1 + 1.0 * se_u]))
+    prof = Profiles().profile(problem, result, linear, box, "t0")
+    assert prof.open == (False, True) and np.log(prof.interval[1]) == pytest.approx(x1 + se_u)
+    assert np.log(prof.interval[0]) == pytest.approx(x1 - Z95 * se_u, abs=1e-6 * se_u)
+    out = Profiles(combinations=False).attach(problem, result, linear, box)
+    assert out.intervals_open["t0"] == (False, True) and "t0" in out.std_error_flags
+    # Runs fail beyond +1.2 SE: that side ends open at the last point that ran.
+    linear.fail_above = (1, x1 + 1.2 * se_u)
+    prof = Profiles().profile(problem, result, linear, (np.full(2, -50.0), np.full(2, 50.0)), "t0")
+    assert prof.open == (False, True) and np.log(prof.interval[1]) <= x1 + 1.2 * se_u
     with pytest.raises(ValueError, match="not a fitted parameter"):
-        fit_module.profile_likelihood(problem, result, "sigma_prot_max")
+        from fitting import profile_likelihood
+
+        profile_likelihood(problem, result, "sigma_prot_max")

@@ -1,16 +1,20 @@
-"""Cost of the fit's loss + gradient relative to a forward evaluation, and the demo fit's wall time.
+"""Which derivatives the local fit should use: finite differences, forward-mode or reverse-mode AD.
 
-    python benchmarks/fit.py [--densities 4] [--n-free 16] [--skip-demo] [--quick]
+    python benchmarks/fit.py [--densities 2] [--n-free 12] [--cells 1] [--off 0.4] [--quick] [--json]
 
-One batch = the discrete model at `--densities` ligand densities (one `vmap`), 200 s, on the
-bundled example data's first cells per density. Measured in one run (after compilation, best of
-3): forward (residuals); residuals + Jacobian by finite differences (the default
-`FiniteDifferences`: the 3 perturbed runs in the same `vmap`, what Levenberg–Marquardt uses);
-loss + gradient by reverse mode (`jax.value_and_grad`, checkpointed scan); residuals + Jacobian
-by forward mode (`ForwardMode`, 3 tangents).
-Peak memory is XLA's compiled estimate (arguments + outputs + temporaries). Prints a table and
-a JSON line. `--quick` (smoke test): one density, 8 elements, each curve's first 10 frames, one
-timed call, and a 2-iteration demo fit on those curves.
+On the bundled example data (`--cells` per density at the first `--densities` densities), from a
+start `--off` (40 %) off in every parameter (s0 and σ_prot,max up, t0 down), one local fit each
+(`MultiStart(starts=1)`, no intervals, onsets from the start's own screening):
+
+- Levenberg–Marquardt with finite-difference Jacobians (`FiniteDifferences`, the default: the
+  p perturbed runs in the batch of the base run);
+- Levenberg–Marquardt with forward-mode AD Jacobians (`ForwardMode`: `jax.jacfwd`, p tangents);
+- optax Adam then L-BFGS with reverse-mode gradients (`OptaxSolver`, checkpointed scan).
+
+Prints the final loss (and its ratio to the finite-difference fit's), the outcome, iterations and
+wall time including compilation, as a table and a JSON line. The targets: both AD variants within
+1 % of the finite-difference optimum in loss; the default is what is faster and at least as robust.
+`--quick`: one density, one cell's first 12 frames, 8 elements, 2 iterations each (a smoke run).
 """
 
 import argparse
@@ -19,83 +23,57 @@ import json
 import time
 
 import jax
-import jax.numpy as jnp
-
-from fitting import Curve, CurveSet, FitProblem, ForwardMode, example_data_path, fit, load_curves
-from fitting.fitter import Objective, _start, initial_onsets
-from fitting.solvers import LevenbergMarquardt
-
-
-def _measure(f, x, *args, repeat=3):
-    """Best-of-`repeat` wall time after compilation, and XLA's peak-memory estimate in MiB."""
-    compiled = f.lower(x, *args).compile()
-    jax.block_until_ready(compiled(x, *args))
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(compiled(x, *args))
-        times.append(time.perf_counter() - t)
-    m = compiled.memory_analysis()
-    mem = float("nan") if m is None else (m.argument_size_in_bytes + m.output_size_in_bytes
-                                          + m.temp_size_in_bytes) / 2**20
-    return min(times), mem
 
 
 def main():
-    jax.config.update("jax_enable_x64", True)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--densities", type=int, help="ligand densities in the batch; 4, quick 1")
-    ap.add_argument("--n-free", type=int, help="free-surface elements; 16, quick 8")
-    ap.add_argument("--skip-demo", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="smoke run on tiny sizes (see the docstring)")
+    ap.add_argument("--densities", type=int, default=2)
+    ap.add_argument("--cells", type=int, default=1, help="cells per density")
+    ap.add_argument("--n-free", type=int, default=12)
+    ap.add_argument("--off", type=float, default=0.4, help="relative offset of the start from the defaults")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    args.densities = args.densities or (1 if args.quick else 4)
-    args.n_free = args.n_free or (8 if args.quick else 16)
-    repeat = 1 if args.quick else 3
-    from jaxspread import Config
+    jax.config.update("jax_enable_x64", True)
+
+    from fitting import (Curve, CurveSet, FitProblem, ForwardMode, LevenbergMarquardt, MultiStart, OptaxSolver,
+                         example_data_path, fit, load_curves)
+    from jaxspread import Config, Params
 
     data = load_curves(example_data_path())
+    n_dens, n_cells, n_free = (1, 1, 8) if args.quick else (args.densities, args.cells, args.n_free)
+    chosen = []
+    for d in data.densities[:n_dens]:
+        chosen += [c for c in data if c.density == d][:n_cells]
     if args.quick:
-        first = [next(c for c in data if c.density == d) for d in data.densities[: args.densities]]
-        data = CurveSet(tuple(Curve(c.cell_id, c.density, c.t[:10], c.area[:10]) for c in first))
-    dens = data.densities[: args.densities]
-    curves = CurveSet(tuple(next(c for c in data if c.density == d) for d in dens))
-    problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"),
-                         config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
-    t_half, steps = _start(problem)
-    onsets = initial_onsets(problem, t_half)
-    obj = Objective(problem, onsets, int(1.5 * steps) + 100)
-    x = jnp.asarray(problem.pack(problem.start, onsets))
-    res, fd_jac, vg = obj._build()
-    forward_mode = dataclasses.replace(problem, jacobian=ForwardMode())
-    _, ad_jac, _ = Objective(forward_mode, onsets, obj.max_steps)._build()
-    step = jnp.asarray(problem.jacobian.step)
-    rows = {
-        "forward (residuals)": (res,),
-        "residuals + Jacobian, finite differences": (fd_jac, step),
-        "loss + gradient, reverse": (vg,),
-        "residuals + Jacobian, forward (3 tangents)": (ad_jac, step),
+        chosen = [Curve(c.cell_id, c.density, c.t[:12], c.area[:12]) for c in chosen]
+    curves = CurveSet(tuple(chosen))
+    base = Params()
+    f = 1.0 + args.off
+    start = base.replace(s0=base.s0 * f, sigma_prot_max=base.sigma_prot_max * f, t0=base.t0 / f)
+    problem = FitProblem(curves, "discrete", ("s0", "t0", "sigma_prot_max"), start=start,
+                         config=Config(n_free=n_free, n_disk=max(n_free // 2, 4)))
+    iters = 2 if args.quick else 30
+    variants = {
+        "LM, finite differences": (problem, LevenbergMarquardt(max_iter=iters)),
+        "LM, forward-mode AD": (dataclasses.replace(problem, jacobian=ForwardMode()), LevenbergMarquardt(max_iter=iters)),
+        "optax Adam + L-BFGS, reverse-mode AD": (problem, OptaxSolver(max_iter=iters if args.quick else 150)),
     }
-    rows = {name: _measure(f, x, *args, repeat=repeat) for name, (f, *args) in rows.items()}
-    base = rows["forward (residuals)"][0]
-    print(f"discrete model, {len(dens)} densities in one vmap, scan of {obj.max_steps} steps, "
-          f"{args.n_free} elements, grid to {float(obj.t_grid[-1]):.0f} s")
-    print(f"{'evaluation':46s} {'time (s)':>9s} {'× forward':>10s} {'peak MiB':>9s}")
-    out = {}
-    for name, (t, mem) in rows.items():
-        print(f"{name:46s} {t:9.2f} {t / base:10.2f} {mem:9.1f}")
-        out[name] = {"seconds": t, "ratio": t / base, "peak_MiB": mem}
-    if not args.skip_demo:
-        problem = FitProblem(data, "discrete", ("s0", "t0", "sigma_prot_max"),
-                             config=Config(n_free=args.n_free, n_disk=args.n_free // 2))
-        solver = LevenbergMarquardt(max_iter=2) if args.quick else LevenbergMarquardt()
+    rows = {}
+    for name, (p, solver) in variants.items():
+        print(f"--- {name}", flush=True)
         t = time.perf_counter()
-        result = fit(problem, solver, progress=True)
-        out["demo_fit_seconds"] = time.perf_counter() - t
-        out["demo_fit_iterations"] = result.iterations
-        print(f"demo fit (all {len(data)} cells, {len(data.densities)} densities): "
-              f"{out['demo_fit_seconds']:.0f} s, {result.iterations} iterations, {result.message}")
-    print(json.dumps(out))
+        result = fit(p, solver=solver, search=MultiStart(starts=1, polish=1), intervals=None, progress=True)
+        rows[name] = {"loss": result.loss, "outcome": result.outcome, "iterations": result.iterations,
+                      "seconds": time.perf_counter() - t, "values": result.values}
+    ref = rows["LM, finite differences"]["loss"]
+    print(f"\ndiscrete model, {len(curves)} curves at {n_dens} densities, {n_free} elements, start {args.off:.0%} off")
+    print(f"{'local fit':40s} {'loss':>12s} {'/ FD':>7s} {'outcome':>10s} {'iter':>5s} {'wall s':>8s}")
+    for name, r in rows.items():
+        print(f"{name:40s} {r['loss']:12.6g} {r['loss'] / ref:7.4f} {r['outcome']:>10s} {r['iterations']:5d} "
+              f"{r['seconds']:8.0f}")
+    if args.json:
+        print(json.dumps(rows))
 
 
 if __name__ == "__main__":

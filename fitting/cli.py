@@ -36,6 +36,7 @@ STATE_FILE = "fit_state.json"
 RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
                   "n_free", "bond_width", "solver", "starts", "polish")
 EXIT_STALLED = 3
+DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
 
 
 class FitError(ValueError):
@@ -320,4 +321,6 @@ def add_demo(subparsers):
                    help="output directory (default: %(default)s)")
     p.add_argument("--model", default="discrete", help=argparse.SUPPRESS)
     _add_common(p)
-    p.set_defaults(handler=_cmd_demo)
+    # A demo should finish in minutes rather than hours on a laptop: a coarser resolution (12 + 6
+    # elements) and a smaller search than `fit`'s defaults (docs/fitting.md gives their cost).
+    p.set_defaults(handler=_cmd_demo, n_free=DEMO["n_free"], starts=DEMO["starts"], polish=DEMO["polish"])

@@ -37,8 +37,8 @@ class Pinned:
 
     `weights` is an index (a single unknown pinned at `value`) or {index: a_i}. The last index
     of the constraint is eliminated: x = x_c + M·y. It has the solvers' interface (residuals,
-    Jacobian, gradient, traced cost, trust region, degrees of freedom) and shares the compiled
-    functions of `objective`, so a whole profile compiles nothing new.
+    batched residuals, Jacobian, gradient, traced cost, trust region, degrees of freedom) and
+    shares the compiled functions of `objective`, so a whole profile compiles nothing new.
     """
 
     def __init__(self, objective, weights, value):
@@ -52,6 +52,15 @@ class Pinned:
     @property
     def dof(self):
         return self.objective.dof
+
+    @property
+    def batch(self):
+        return getattr(self.objective, "batch", 1)
+
+    def residuals_many(self, Y):
+        many = getattr(self.objective, "residuals_many", None)
+        X = np.stack([self.full(y) for y in np.atleast_2d(Y)])
+        return many(X) if many is not None else np.stack([self.objective.residuals(x) for x in X])
 
     def _map(self, n):
         """(x_c, M) of x = x_c + M·y for n unknowns in all."""

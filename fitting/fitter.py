@@ -109,13 +109,15 @@ class Objective:
     def areas(self, U, grow=True):
         """Simulated contact areas (m, n_densities, n_grid) of m sets of the free parameters (fit units).
 
-        The sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
-        last batch padded), so one compiled program serves every evaluation. With `grow=False`:
+        Several sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
+        last batch padded), so one compiled program serves the search and the Jacobians; a single
+        set (a trial step) has its own. With `grow=False`:
         (areas, status, steps), the last two per set and run (m, n_densities·shifts), at this
         budget whatever the runs needed.
         """
         U = np.atleast_2d(np.asarray(U, float))
-        m, b = U.shape[0], self.batch
+        m = U.shape[0]
+        b = 1 if m == 1 else self.batch  # one set alone: its own (cheaper) program
         padded = np.concatenate([U, np.repeat(U[-1:], (-m) % b, axis=0)])
         run = self.program("areas", jax.jit, grow)
         outs = [run(jnp.asarray(padded[k:k + b])) for k in range(0, padded.shape[0], b)]

@@ -53,10 +53,6 @@ class Pinned:
     def dof(self):
         return self.objective.dof
 
-    @property
-    def batch(self):
-        return getattr(self.objective, "batch", 1)
-
     def residuals_many(self, Y):
         many = getattr(self.objective, "residuals_many", None)
         X = np.stack([self.full(y) for y in np.atleast_2d(Y)])

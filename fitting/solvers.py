@@ -73,10 +73,11 @@ class LevenbergMarquardt:
     Steps are shortened (uniformly) so that no component exceeds `objective.max_step` (a trust
     region: 0.3 in log units, i.e. ±35 % per iteration, and 10 s for the onsets), so that one
     optimistic Gauss–Newton step cannot throw the model into a region where it no longer spreads
-    and every sensitivity vanishes. `damping` is the initial λ. An objective with a batch width
-    (`objective.batch`, `objective.residuals_many`) has that many damped steps, λ·4^j, tried in
-    one batched evaluation, the lowest cost kept. The noise's degrees of freedom are
-    `objective.dof` (the number of residuals minus unknowns when it has none).
+    and every sensitivity vanishes. `damping` is the initial λ. `trials` damped steps, λ·4^j,
+    are tried in one batched evaluation (`objective.residuals_many`), the lowest cost kept: on
+    an accelerator p + 1 cost as much as one; on a CPU every run costs, and one at a time (the
+    default) is cheaper. The noise's degrees of freedom are `objective.dof` (the number of
+    residuals minus unknowns when it has none).
     """
 
     max_iter: int = 30
@@ -84,6 +85,7 @@ class LevenbergMarquardt:
     xtol: float = 1e-4
     chi2_tol: float = 0.1
     damping: float = 1e-3
+    trials: int = 1
 
     def _step(self, H, g, scale, lam, limit):
         try:
@@ -97,7 +99,7 @@ class LevenbergMarquardt:
     def run(self, objective, x0, state=None, callback=None, progress=True):
         state, x, history, iteration = _resume(state, x0)
         lam = float(state.get("damping", self.damping))
-        width = int(getattr(objective, "batch", 1))  # damped steps tried at once (one batch)
+        width = self.trials if hasattr(objective, "residuals_many") else 1  # damped steps per evaluation
         r, J = objective.residuals_and_jacobian(x)
         dof = getattr(objective, "dof", r.size - x.size)
         cost = 0.5 * float(r @ r)

@@ -12,7 +12,7 @@ data can fix. With `--shifts K` the true curves and the fitted model are both th
 lateral site shifts (`FitProblem(shifts=K)`). `--scan` prints the cost along t0 (0.7–1.3× the
 truth) with s0, σ_prot,max and the onsets at the truth: how rough the cost is where t0 is
 informative; `--profile` the profile of t0 on every other point of that grid (s0, σ_prot,max
-and the onsets re-fitted at each t0, from the truth: `fitting.fitter.profile_path`), i.e. what the
+and the onsets re-fitted at each t0, from the truth: `fitting.intervals.profile_path`), i.e. what the
 data say of t0 whatever the optimizer. `--fit` then runs the default Levenberg–Marquardt fit
 from 30 % off and prints the relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
 `--quick` (smoke test): every stage on 8 + 4 elements, one density, frames to 30 s after contact,
@@ -27,8 +27,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, fit
-from fitting.fitter import Objective, profile_path
+from fitting import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit
+from fitting.fitter import Objective
+from fitting.intervals import profile_path
 from fitting.solvers import LevenbergMarquardt
 from jaxspread import Config, Params, simulate
 
@@ -108,7 +109,7 @@ def main():
                           "sigma_prot_max": [round(v["sigma_prot_max"], 1) for v in fitted],
                           "seconds": round(time.perf_counter() - t, 1)}), flush=True)
     if args.fit:
-        result = fit(problem, fit_solver, progress=False)
+        result = fit(problem, fit_solver, search=MultiStart(starts=1, polish=1), intervals=None, progress=False)
         print(json.dumps({"fit": {n: [result.values[n], result.std_errors[n], result.values[n] / TRUTH[n] - 1]
                                   for n in TRUTH},
                           "cost_at_fit": result.loss, "cost_at_truth": objective.cost(truth),

@@ -212,18 +212,21 @@ class Profiles:
     - `combinations`: also profile the identifiable combinations whose factors are all free
       and fitted in log space (s0·σ_prot,max).
     - `solver`: the re-fits' local solver (few iterations: each starts next to its answer).
+    - `names`: the free parameters to profile (default: all).
     """
 
     level: float = LEVEL_95
     max_points: int = 6
     combinations: bool = True
     solver: LevenbergMarquardt = LevenbergMarquardt(max_iter=6)
+    names: tuple | None = None
 
     def targets(self, problem):
         """{name: ({index: weight}, to interface units, unit)} of what is profiled."""
         out = {}
         for i, name in enumerate(problem.free):
-            out[name] = ({i: 1.0}, lambda u, n=name: float(problem.from_u(n, u)), None)
+            if self.names is None or name in self.names:
+                out[name] = ({i: 1.0}, lambda u, n=name: float(problem.from_u(n, u)), None)
         if self.combinations:
             for name, (factors, unit) in COMBINATIONS.items():
                 if all(f in problem.free and f not in problem.bounds for f in factors):

@@ -24,38 +24,6 @@ TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
 OFF = {"s0": 1.3, "t0": 0.7, "sigma_prot_max": 1.3}  # the start, relative to the truth
 
 
-def simulate_truth(densities, config, t_end):
-    import jax.numpy as jnp
-
-    from jaxspread import Params, get_model, make_simulator
-
-    run = jax.jit(make_simulator(get_model("discrete"), config, t_end + 1.0))
-    t = np.arange(0.0, t_end + 1.0, 1.0)
-    out = {}
-    for rho in densities:
-        traj = run(Params(rho_l=rho, **TRUTH), jnp.asarray(t))
-        if int(traj.status) != 0:
-            raise RuntimeError(f"the true model failed at {rho:g}: {traj.message()}")
-        out[rho] = np.asarray(traj.contact_area)
-    return t, out
-
-
-def replicate_data(seed, t, areas, t_end, errors):
-    from fitting import Curve, CurveSet
-
-    rng = np.random.default_rng(seed)
-    curves, onsets = [], {}
-    for rho, a in areas.items():
-        onset = rng.uniform(15.0, 40.0)
-        tau = np.arange(-6.0, t_end - 10.0, 2.0)
-        true = np.where(tau < 0, 0.0, np.interp(tau, t, a))
-        sigma = np.sqrt(errors.absolute**2 + (errors.relative * true) ** 2)
-        area = np.maximum(true + sigma * rng.standard_normal(tau.size), 0.0)
-        curves.append(Curve(f"cell_{int(rho)}", rho, tau + onset, area))
-        onsets[curves[-1].cell_id] = onset
-    return CurveSet(tuple(curves)), onsets
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--replicates", type=int, default=20)
@@ -69,6 +37,7 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
 
     from fitting import ErrorModel, FitProblem, MultiStart, fit
+    from fitting.example import noisy_curves, true_areas
     from jaxspread import Config, Params, get_model
 
     densities = (300.0,) if args.quick else (300.0, 3000.0)
@@ -76,13 +45,13 @@ def main(argv=None):
     t_end = 50.0 if args.quick else args.t_end
     config = Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4))
     errors = ErrorModel(absolute=0.5, relative=0.03)
-    t, areas = simulate_truth(densities, config, t_end)
+    t, areas = true_areas(Params(**TRUTH), densities, config, t_end)
     start = Params(**{n: v * OFF[n] for n, v in TRUTH.items()})
     names = list(TRUTH) + ["s0*sigma_prot_max"]
     truth = {**TRUTH, "s0*sigma_prot_max": TRUTH["s0"] * TRUTH["sigma_prot_max"]}
     rows = []
     for k in range(replicates):
-        data, _ = replicate_data(args.seed + k, t, areas, t_end, errors)
+        data, _ = noisy_curves(t, areas, errors, args.seed + k, t_end - 10.0)
         problem = FitProblem(data, get_model("discrete"), tuple(TRUTH), start=start, config=config, errors=errors)
         t0 = time.perf_counter()
         result = fit(problem, search=MultiStart(starts=2 if args.quick else args.starts, polish=1 if args.quick else 2),

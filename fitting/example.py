@@ -25,7 +25,7 @@ import numpy as np
 
 from .data import Curve, CurveSet, write_curves
 
-__all__ = ["DENSITIES", "example_data_path", "make_example"]
+__all__ = ["DENSITIES", "example_data_path", "make_example", "noisy_curves", "true_areas"]
 
 DENSITIES = (100.0, 300.0, 1000.0, 3000.0)
 CELLS_PER_DENSITY = 5
@@ -71,6 +71,41 @@ def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progre
         cell = f"d{int(rho[i])}_c{i % cells + 1}"
         curves.append(Curve(cell, rho[i], np.round(tau + onset, 3), np.round(area, 3)))
     return CurveSet(tuple(curves))
+
+
+def true_areas(params, densities, config, t_end, model="discrete"):
+    """(t, {density: contact area}) of one cell at each ligand density, 1 s apart to `t_end` (s)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxspread import Status, get_model, make_simulator
+
+    run = jax.jit(make_simulator(get_model(model) if isinstance(model, str) else model, config, t_end + 1.0))
+    t = np.arange(0.0, t_end + 1.0, 1.0)
+    out = {}
+    for rho in densities:
+        traj = run(params.replace(rho_l=float(rho)), jnp.asarray(t))
+        if int(traj.status) != Status.OK:
+            raise RuntimeError(f"the synthetic cell failed at {rho:g} µm⁻²: {traj.message()}")
+        out[float(rho)] = np.asarray(traj.contact_area)
+    return t, out
+
+
+def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0)):
+    """RICM-like curves of `true_areas`: frames every 2 s from 6 s before contact for `duration`
+    s, noise of the `fitting.ErrorModel` `errors`, onsets uniform in `onsets` (s). Returns
+    (CurveSet, {cell_id: onset})."""
+    rng = np.random.default_rng(seed)
+    curves, truth = [], {}
+    for rho, a in areas.items():
+        onset = rng.uniform(*onsets)
+        tau = np.arange(-6.0, duration, 2.0)
+        true = np.where(tau < 0, 0.0, np.interp(tau, t, a))
+        sigma = np.sqrt(errors.absolute**2 + (errors.relative * true) ** 2)
+        area = np.maximum(true + sigma * rng.standard_normal(tau.size), 0.0)
+        curves.append(Curve(f"cell_{int(rho)}", rho, tau + onset, area))
+        truth[curves[-1].cell_id] = onset
+    return CurveSet(tuple(curves)), truth
 
 
 def main(argv=None):

@@ -292,10 +292,12 @@ class Stepper:
     """The time loop of one model version and configuration, as pure functions of one cell.
 
     `start(params)` → (state, first record); `body(state, params, t_end)` → (state, record):
-    one step, or a no-op once t_end is reached or the run failed (`lax.cond`); `trajectory`
-    turns the records into a `Trajectory` at the save times. A `Phase` adds a step limit and,
-    for the first pass of a model whose Eq 11 needs its own A_c,trans (`Model.passes`), an end
-    once A_c,trans has frozen (`laws.latch_closed`); the next pass sets `A_trans_ref` to it.
+    one step, or a no-op once t_end is reached or the run failed (`lax.cond`); `scan` repeats
+    it a fixed number of times, `loop` steps while the run goes on (`active`) and keeps the
+    final state only; `trajectory` turns the records into a `Trajectory` at the save times. A
+    `Phase` adds a step limit and, for the first pass of a model whose Eq 11 needs its own
+    A_c,trans (`Model.passes`), an end once A_c,trans has frozen (`laws.latch_closed`); the
+    next pass sets `A_trans_ref` to it.
     """
 
     def __init__(self, model, config):
@@ -389,6 +391,15 @@ class Stepper:
 
         return jax.lax.scan(jax.checkpoint(step) if self.config.checkpoint else step, state, None, length=length)
 
+    def loop(self, state, params, t_end, phase=None):
+        """The final state of the steps from `state` while `active` (`lax.while_loop`, no records).
+
+        Under `vmap` it steps until every member is done (a member that is done keeps its state).
+        Reverse mode cannot go through it: give it inputs without tangents (`stop_gradient`).
+        """
+        return jax.lax.while_loop(lambda s_: self.active(s_, params, t_end, phase),
+                                  lambda s_: self.advance(s_, params, t_end)[0], state)
+
     def trajectory(self, params, picked, reached, final, correction, t_save):
         """The `Trajectory` from the records interpolated at the save times (`interpolate`)."""
         status = jnp.where((final.status == Status.OK) & ~reached[-1], Status.MAX_STEPS, final.status)
@@ -419,10 +430,12 @@ def over_batch(fn, params, *rest_axes):
 def make_simulator(model, config=Config(), t_end=None):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
-    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s), preceded
-    for a model with `passes` = 2 by a first one that finds Eq 11's A_c,trans (`first_pass`; both
-    then scan the longer of the two lengths, the extra steps no-ops); a run that
-    needs more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). `t_save` must be
+    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
+    needs more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). For a model
+    with `passes` = 2 it is preceded by a first pass that finds Eq 11's A_c,trans (`first_pass`):
+    a `lax.while_loop` (`Stepper.loop`) on the parameters without their gradients, which ends
+    once the latch has closed (under `vmap`: once it has for every member, or the member
+    failed or reached the first pass's limits). `t_save` must be
     sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
     batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n.
     For concrete runs prefer `simulate`, which validates, runs to the end and can be interrupted.
@@ -440,27 +453,16 @@ def make_simulator(model, config=Config(), t_end=None):
     def one(params, t_save):
         t_save = jnp.asarray(t_save, dtype=float)
 
-        if model.passes == 1:
-            state, first = stepper.start(params)
-            final, ys = stepper.scan(state, params, t_save[-1], max_steps)
-        else:
-            # Two passes as one `lax.scan` (the step is compiled once): the first runs to the latch
-            # of A_c,trans and hands it to the second as A_trans_ref (`Protrusion.lower_reference`).
-            first_phase, horizon = first_pass(config)
-            phases = jax.tree_util.tree_map(lambda a, b: np.stack([a, b]), first_phase, last_pass(max_steps))
-            t_ends = jnp.stack([jnp.asarray(horizon, dtype=float), t_save[-1]])
-
-            def run_pass(area_ref, xs):
-                phase, t_end = xs
-                # Gradients hold A_c,trans at the value handed over (see `Protrusion`).
-                p = params.replace(A_trans_ref=jax.lax.stop_gradient(area_ref))
-                state, first = stepper.start(p)
-                final, ys = stepper.scan(state, p, t_end, length, phase)
-                return final.area_trans, (p, final, first, ys)
-
-            length = max(int(first_phase.step_limit), max_steps)
-            _, out = jax.lax.scan(run_pass, jnp.asarray(params.A_trans_ref, dtype=float), (phases, t_ends))
-            params, final, first, ys = jax.tree_util.tree_map(lambda a: a[-1], out)
+        if model.passes > 1:
+            # The first pass runs to the latch of A_c,trans and hands it to the second as
+            # A_trans_ref (`Protrusion.lower_reference`). Gradients hold it at the value handed
+            # over (see `Protrusion`), so the first pass runs without them.
+            phase, horizon = first_pass(config)
+            guess = jax.lax.stop_gradient(params)
+            latched = stepper.loop(stepper.start(guess)[0], guess, jnp.asarray(horizon, dtype=float), phase)
+            params = params.replace(A_trans_ref=latched.area_trans)
+        state, first = stepper.start(params)
+        final, ys = stepper.scan(state, params, t_save[-1], max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         picked, reached = interpolate(ys, t_save)
         return stepper.trajectory(params, picked, reached, final, jnp.max(ys["correction"]), t_save)

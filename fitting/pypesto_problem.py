@@ -93,8 +93,8 @@ class CachedEvaluator:
 
     Keeps the last point's (x, r, J): f and r at a new x compute r only (J stays unknown), ∇f,
     JᵀJ and J compute (r, J) in one call unless J at that x is cached. `calls` counts the
-    objective's evaluations by kind. Copies (`copy.deepcopy`, as pyPESTO makes) share the
-    objective and its compiled programs.
+    objective's evaluations by kind. Copies (`copy.deepcopy`, as pyPESTO makes of a problem to
+    profile it) share the objective, its compiled programs and `calls`.
     """
 
     def __init__(self, objective):
@@ -103,9 +103,7 @@ class CachedEvaluator:
         self._x = self._r = self._J = None
 
     def __deepcopy__(self, memo):
-        new = copy.copy(self)
-        new.calls = dict(self.calls)
-        return new
+        return copy.copy(self)
 
     def _at(self, x):
         return self._x is not None and x.shape == self._x.shape and np.array_equal(x, self._x)

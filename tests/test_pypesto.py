@@ -129,8 +129,9 @@ def test_failed_simulation_gives_infinite_cost_and_copies_share_the_objective():
     assert ev.fval(np.zeros(4)) == math.inf
     twin = copy.deepcopy(ev)
     assert twin.objective is fake
-    twin.fval(np.ones(4))
-    assert ev.calls["residuals"] == 1 and twin.calls["residuals"] == 2
+    twin.fval(np.ones(4))  # the copy keeps its own cache, and counts with the original
+    assert ev.fval(np.zeros(4)) == math.inf
+    assert ev.calls["residuals"] == twin.calls["residuals"] == 2
 
 
 def test_missing_pypesto_says_how_to_install_it(monkeypatch):

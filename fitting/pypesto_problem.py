@@ -147,21 +147,16 @@ class CachedEvaluator:
 
 
 def default_objective(problem):
-    """(objective, onsets): the objective `fitting.fit` builds, and the starting onsets it gives
-    the problem's start (runs at the starting values: about a minute to compile)."""
-    from . import fitter
+    """(objective, onsets): the objective `fitting.fit` builds (`fitting.fitter.prepare`, with the
+    global search's step budget), and the onsets its search gives the problem's start (one batch
+    of runs at the starting values: about a minute to compile)."""
+    from .fitter import prepare
+    from .search import MultiStart, data_half_rise
 
-    if hasattr(fitter, "prepare"):  # the fitter with a global search: screen the start alone
-        from .search import MultiStart, data_half_rise
-
-        objective, search = fitter.prepare(problem), MultiStart(starts=1)
-        screening = search.screen(objective, search.design(problem), data_half_rise(problem), progress=False)
-        return objective, screening.x[0, problem.n_free:]
-    from jaxspread.timeloop import budget_from_steps
-
-    t_half, steps = fitter._start(problem)
-    onsets = fitter.initial_onsets(problem, t_half)
-    return fitter.Objective(problem, onsets, budget_from_steps(1.2 * steps)), onsets
+    search = MultiStart(starts=1)
+    objective = prepare(problem, scale=search.budget_scale)
+    screening = search.screen(objective, search.design(problem), data_half_rise(problem), progress=False)
+    return objective, screening.x[0, problem.n_free:]
 
 
 def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=None):

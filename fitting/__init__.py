@@ -8,12 +8,15 @@
   `fitting.solvers`);
 - plots: `plot_fit`, `plot_waterfall`, `plot_profiles` (`fitting.plots`), `plot_summary`
   (`fitting.metrics`);
+- Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
+  (`fitting.posterior`; the `posterior` extra: blackjax, arviz);
 - bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
 from .data import Curve as Curve
 from .data import CurveSet as CurveSet
 from .data import DataError as DataError
+from .data import OBSERVABLE_COLUMNS as OBSERVABLE_COLUMNS
 from .data import load_curves as load_curves
 from .data import write_curves as write_curves
 from .example import example_data_path as example_data_path
@@ -30,6 +33,10 @@ from .metrics import summarize as summarize
 from .plots import plot_fit as plot_fit
 from .plots import plot_profiles as plot_profiles
 from .plots import plot_waterfall as plot_waterfall
+from .problem import OBSERVABLE_ERRORS as OBSERVABLE_ERRORS
+from .posterior import Posterior as Posterior
+from .posterior import PosteriorResult as PosteriorResult
+from .posterior import sample_posterior as sample_posterior
 from .problem import ErrorModel as ErrorModel
 from .problem import FiniteDifferences as FiniteDifferences
 from .problem import FitProblem as FitProblem

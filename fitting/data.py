@@ -2,9 +2,12 @@
 
 The file format is the long CSV of docs/numerics.md §5, one row per observation::
 
-    cell_id, ligand_density_per_um2, time_s, contact_area_um2[, extra columns...]
+    cell_id, ligand_density_per_um2, time_s, contact_area_um2[, cell_area_um2][, cell_height_um][, extra...]
 
-Units: ligand density in molecules/µm², time in s, contact area in µm². Extra columns are kept
+Units: ligand density in molecules/µm², time in s, contact area in µm². Two optional columns are
+further observables of the same frames (`OBSERVABLE_COLUMNS`): the cell's total surface area
+A_cell (µm², the contact disk included) and its height (µm, top above the substrate); an empty
+value means "not measured in this frame" (NaN in `Curve.observed`). Other extra columns are kept
 (as strings, per observation) and written back by `write_curves`, but nothing here interprets them.
 Rows of one cell need not be contiguous; within a cell, rows must be in strictly increasing time.
 
@@ -29,6 +32,7 @@ __all__ = [
     "CELL_COLUMN",
     "DENSITY_COLUMN",
     "MAX_PLAUSIBLE_AREA_UM2",
+    "OBSERVABLE_COLUMNS",
     "REQUIRED_COLUMNS",
     "TIME_COLUMN",
     "Curve",
@@ -45,6 +49,8 @@ DENSITY_COLUMN = "ligand_density_per_um2"
 TIME_COLUMN = "time_s"
 AREA_COLUMN = "contact_area_um2"
 REQUIRED_COLUMNS = (CELL_COLUMN, DENSITY_COLUMN, TIME_COLUMN, AREA_COLUMN)
+# Optional observables of each frame: name (a `jaxspread.Trajectory` quantity) -> CSV column.
+OBSERVABLE_COLUMNS = {"cell_area": "cell_area_um2", "cell_height": "cell_height_um"}
 
 # A neutrophil's maximal contact area is ~300 µm² (paper, Fig 2E); an area far above that is almost
 # certainly a pixel count or a different unit, which would silently wreck every fit downstream.
@@ -78,6 +84,8 @@ class Curve:
     - `t`: observation times, s, shape (n,), n ≥ 2 (read-only array).
     - `area`: contact areas at `t`, µm², shape (n,) (read-only array).
     - `extra`: extra CSV columns, column name -> one string per observation.
+    - `observed`: further observables of the same frames (`OBSERVABLE_COLUMNS`), name -> values
+      at `t` (read-only array, NaN where a frame was not measured).
     """
 
     cell_id: str
@@ -85,6 +93,7 @@ class Curve:
     t: np.ndarray
     area: np.ndarray
     extra: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    observed: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         t, area = _frozen_array(self.t), _frozen_array(self.area)
@@ -99,6 +108,16 @@ class Curve:
                     f"cell {self.cell_id!r}: extra column {name!r} has {len(values)} values "
                     f"for {t.size} observations"
                 )
+        observed = {}
+        for name, values in self.observed.items():
+            if name not in OBSERVABLE_COLUMNS:
+                raise ValueError(f"cell {self.cell_id!r}: unknown observable {name!r}; "
+                                 f"choose from {', '.join(OBSERVABLE_COLUMNS)}")
+            observed[name] = _frozen_array(values)
+            if observed[name].shape != t.shape:
+                raise ValueError(f"cell {self.cell_id!r}: observable {name!r} has shape "
+                                 f"{observed[name].shape} for {t.size} observations")
+        object.__setattr__(self, "observed", observed)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "area", area)
         object.__setattr__(self, "density", float(self.density))
@@ -161,6 +180,12 @@ class CurveSet:
         """Names of the extra columns, in order of first appearance."""
         return tuple(dict.fromkeys(name for c in self.curves for name in c.extra))
 
+    @property
+    def observables(self) -> tuple[str, ...]:
+        """The optional observables (`OBSERVABLE_COLUMNS`) measured in at least one frame."""
+        return tuple(n for n in OBSERVABLE_COLUMNS
+                     if any(n in c.observed and np.any(np.isfinite(c.observed[n])) for c in self.curves))
+
     def by_density(self, rho: float) -> CurveSet:
         """The cells at ligand density `rho` (molecules/µm², matched to 1e-12 relative)."""
         chosen = tuple(c for c in self.curves if math.isclose(c.density, rho, rel_tol=1e-12))
@@ -184,6 +209,17 @@ class CurveSet:
             mask[i, :n] = True
         density = np.array([c.density for c in self.curves], dtype=np.float64)
         return PaddedCurves(t=t, area=area, mask=mask, density=density)
+
+    def padded_observed(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(values, mask) of an optional observable, shaped like `padded()`; mask False where the
+        frame was not measured (values 0 there) or past the end of a curve."""
+        n_max = max(c.t.size for c in self.curves)
+        values = np.full((self.n_cells, n_max), np.nan)
+        for i, c in enumerate(self.curves):
+            if name in c.observed:
+                values[i, :c.t.size] = c.observed[name]
+        mask = np.isfinite(values)
+        return np.where(mask, values, 0.0), mask
 
 
 def _row_error(name: str, row: int, problem: str) -> DataError:
@@ -214,6 +250,7 @@ class _CellRows:
         self.t: list[float] = []
         self.area: list[float] = []
         self.extra: list[tuple[str, ...]] = []
+        self.observed: list[dict[str, float]] = []
 
 
 def load_curves(path: str | os.PathLike) -> CurveSet:
@@ -245,6 +282,7 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
     header: list[str] | None = None
     index: dict[str, int] = {}
     extra_index: list[int] = []
+    observable_index: dict[str, int] = {}
     cells: dict[str, _CellRows] = {}
     for row, line in enumerate(lines, start=1):
         stripped = line.strip()
@@ -271,7 +309,9 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
                     problem = f"missing required column {column!r} in header (found: {found})"
                     raise _row_error(name, row, problem)
             index = {h: i for i, h in enumerate(header)}
-            extra_index = [i for i, h in enumerate(header) if h not in REQUIRED_COLUMNS]
+            observable_index = {n: index[c] for n, c in OBSERVABLE_COLUMNS.items() if c in index}
+            special = set(REQUIRED_COLUMNS) | set(OBSERVABLE_COLUMNS.values())
+            extra_index = [i for i, h in enumerate(header) if h not in special]
             continue
 
         if len(fields) != len(header):
@@ -315,9 +355,17 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
                 f"{cell.t[-1]!r} (rows {cell.rows[-1]} and {row})"
             )
             raise _row_error(name, row, problem)
+        observed = {}
+        for obs, i in observable_index.items():
+            column = OBSERVABLE_COLUMNS[obs]
+            text = fields[i].strip()
+            observed[obs] = _parse_number(text, column, name, row) if text else math.nan
+            if observed[obs] < 0:
+                raise _row_error(name, row, f"negative value {observed[obs]!r} in column {column!r}")
         cell.rows.append(row)
         cell.t.append(time)
         cell.area.append(area)
+        cell.observed.append(observed)
         cell.extra.append(tuple(fields[i] for i in extra_index))
 
     if header is None:
@@ -331,7 +379,7 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
                 "a curve needs at least 2"
             )
 
-    extra_names = [h for h in header if h not in REQUIRED_COLUMNS]
+    extra_names = [header[i] for i in extra_index]
     curves = tuple(
         Curve(
             cell_id=cell_id,
@@ -339,6 +387,7 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
             t=cell.t,
             area=cell.area,
             extra={n: tuple(e[j] for e in cell.extra) for j, n in enumerate(extra_names)},
+            observed={n: [o[n] for o in cell.observed] for n in observable_index},
         )
         for cell_id, cell in cells.items()
     )
@@ -349,16 +398,20 @@ def write_curves(path: str | os.PathLike, curveset: CurveSet) -> None:
     """Write `curveset` as a long-format CSV that `load_curves` reads back exactly.
 
     Numbers are written with `repr` (shortest exact float64 round trip) and strings are quoted, so a
-    cell id such as ``#3`` is not mistaken for a comment. Extra columns follow the required ones;
-    a cell lacking one gets empty strings there.
+    cell id such as ``#3`` is not mistaken for a comment. The observables' columns and then the
+    extra columns follow the required ones; a cell lacking one (or a frame not measured) gets
+    empty strings there.
     """
     extras = curveset.extra_columns
+    observables = curveset.observables
     with open(os.fspath(path), "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, quoting=csv.QUOTE_NONNUMERIC)
-        writer.writerow(REQUIRED_COLUMNS + extras)
+        writer.writerow(REQUIRED_COLUMNS + tuple(OBSERVABLE_COLUMNS[n] for n in observables) + extras)
         for c in curveset.curves:
             for j in range(c.t.size):
+                measured = [c.observed[n][j] if n in c.observed else math.nan for n in observables]
                 writer.writerow(
                     [c.cell_id, c.density, float(c.t[j]), float(c.area[j])]
+                    + [float(v) if math.isfinite(v) else "" for v in measured]
                     + [c.extra[n][j] if n in c.extra else "" for n in extras]
                 )

@@ -25,7 +25,7 @@ import numpy as np
 
 from .data import Curve, CurveSet, write_curves
 
-__all__ = ["DENSITIES", "example_data_path", "make_example", "noisy_curves", "true_areas"]
+__all__ = ["DENSITIES", "example_data_path", "make_example", "noisy_curves", "true_areas", "true_series"]
 
 DENSITIES = (100.0, 300.0, 1000.0, 3000.0)
 CELLS_PER_DENSITY = 5
@@ -75,6 +75,14 @@ def make_example(seed=SEED, densities=DENSITIES, cells=CELLS_PER_DENSITY, progre
 
 def true_areas(params, densities, config, t_end, model="discrete"):
     """(t, {density: contact area}) of one cell at each ligand density, 1 s apart to `t_end` (s)."""
+    t, series = true_series(params, densities, config, t_end, model, ("contact_area",))
+    return t, {rho: s["contact_area"] for rho, s in series.items()}
+
+
+def true_series(params, densities, config, t_end, model="discrete",
+                names=("contact_area", "cell_area", "cell_height")):
+    """(t, {density: {name: values}}): trajectory quantities `names` (`jaxspread.Trajectory`
+    attributes) of one cell at each ligand density, 1 s apart to `t_end` (s)."""
     import jax
     import jax.numpy as jnp
 
@@ -87,15 +95,24 @@ def true_areas(params, densities, config, t_end, model="discrete"):
         traj = run(params.replace(rho_l=float(rho)), jnp.asarray(t))
         if int(traj.status) != Status.OK:
             raise RuntimeError(f"the synthetic cell failed at {rho:g} µm⁻²: {traj.message()}")
-        out[float(rho)] = np.asarray(traj.contact_area)
+        out[float(rho)] = {n: np.asarray(getattr(traj, n)) for n in names}
     return t, out
 
 
-def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0)):
+def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0), observed=None, observed_errors=None):
     """RICM-like curves of `true_areas`: frames every 2 s from 6 s before contact for `duration`
     s, noise of the `fitting.ErrorModel` `errors`, onsets uniform in `onsets` (s). Returns
-    (CurveSet, {cell_id: onset})."""
-    rng = np.random.default_rng(seed)
+    (CurveSet, {cell_id: onset}).
+
+    `observed`: optional {density: {name: values on t}} of further observables ("cell_area",
+    "cell_height", from `true_series`), sampled at the same frames with the noise of
+    `observed_errors` (default `fitting.OBSERVABLE_ERRORS`) from a second random stream, so
+    the contact areas are those drawn without them. Before contact they hold their t = 0 value.
+    """
+    from .problem import OBSERVABLE_ERRORS
+
+    observed_errors = {**OBSERVABLE_ERRORS, **(observed_errors or {})}
+    rng, rng_observed = np.random.default_rng(seed), np.random.default_rng([seed, 1])
     curves, truth = [], {}
     for rho, a in areas.items():
         onset = rng.uniform(*onsets)
@@ -103,7 +120,13 @@ def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0)):
         true = np.where(tau < 0, 0.0, np.interp(tau, t, a))
         sigma = np.sqrt(errors.absolute**2 + (errors.relative * true) ** 2)
         area = np.maximum(true + sigma * rng.standard_normal(tau.size), 0.0)
-        curves.append(Curve(f"cell_{int(rho)}", rho, tau + onset, area))
+        extra = {}
+        for name, values in (observed or {}).get(rho, {}).items():
+            clean = np.interp(np.maximum(tau, 0.0), t, values)
+            e = observed_errors[name]
+            noise = np.sqrt(e.absolute**2 + (e.relative * clean) ** 2) * rng_observed.standard_normal(tau.size)
+            extra[name] = np.maximum(clean + noise, 0.0)
+        curves.append(Curve(f"cell_{int(rho)}", rho, tau + onset, area, observed=extra))
         truth[curves[-1].cell_id] = onset
     return CurveSet(tuple(curves)), truth
 

@@ -451,8 +451,7 @@ def _result(problem, x, info, method, max_steps, wall):
     corr = cov / np.where(se[:, None] * se[None, :] > 0, se[:, None] * se[None, :], 1.0)
     onset_se = np.sqrt(np.maximum(np.diag(cov_x)[q:], 0.0))
     # Gaussian likelihood with σ_i = s·σ_obs,i and s² at its maximum-likelihood value RSS/n.
-    sigma_obs = np.asarray(problem.errors.sigma(jnp.asarray(problem.curves.padded().area.ravel())))
-    log_sigma = np.sum(np.log(sigma_obs[problem.curves.padded().mask.ravel()]))
+    log_sigma = float(np.sum(np.log(problem.data_sigma())))
     loglik = -0.5 * n * (math.log(2 * math.pi * rss / n) + 1.0) - log_sigma
     k = p + 1
     ids = [c.cell_id for c in problem.curves]

@@ -22,7 +22,7 @@ def fitted_curves(problem, result):
     config = dataclasses.replace(problem.config, max_steps=int(result.max_steps))
     areas = jax.jit(problem.simulator(config))
     a, _ = areas(jnp.asarray(result.x)[None, :problem.n_free], t)
-    return np.asarray(t), np.asarray(a[0])
+    return np.asarray(t), np.asarray(a[0][:len(problem.densities)])  # the contact-area rows
 
 
 def plot_fit(problem, result, path, bin_width=6.0):

@@ -14,6 +14,10 @@ lateral site shifts is the same `vmap`) on a uniform save grid; the simulated co
 observed times is a cubic Hermite interpolant of that grid, differentiable in both the parameters
 and the onsets. Residuals are weighted, (A_model − A_obs)/σ_obs with σ_obs² = a² + (r·A_obs)²
 (`ErrorModel`), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
+
+Further observables of the same frames (the cell's surface area A_cell and its height, optional
+CSV columns, `fitting.data.OBSERVABLE_COLUMNS`) enter the same way, each with its own
+`ErrorModel`, whenever the data have them (`FitProblem.observables`).
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ from jaxspread import Config, Model, Params, get_model, make_simulator, validate
 
 from .data import CurveSet
 
-__all__ = ["ErrorModel", "FiniteDifferences", "FitProblem", "ForwardMode", "hermite_interpolate"]
+__all__ = ["OBSERVABLE_ERRORS", "ErrorModel", "FiniteDifferences", "FitProblem", "ForwardMode",
+           "hermite_interpolate"]
 
 # Set per curve by the data (ligand density) or by the shift average, never fitted.
 NOT_FREE = {"rho_l": "the ligand density of each curve comes from the data",
@@ -46,6 +51,13 @@ class ErrorModel(eqx.Module):
 
     def sigma(self, area):
         return jnp.sqrt(self.absolute**2 + (self.relative * area) ** 2)
+
+
+# Default error models of the optional observables (units of the observable: µm², µm): a cell's
+# surface area from a 3-D reconstruction to ~2 % (≈ 5 µm² of ≈ 230 µm²), its height to ~0.2 µm
+# (a confocal z step) and 3 %.
+OBSERVABLE_ERRORS = {"cell_area": ErrorModel(absolute=5.0, relative=0.02),
+                     "cell_height": ErrorModel(absolute=0.2, relative=0.03)}
 
 
 def hermite_interpolate(t0, dt, y, t):
@@ -93,11 +105,14 @@ class FiniteDifferences(eqx.Module):
         return a_rows[0], self.differences(a_rows, step)
 
     def rows(self, u, step):
-        """The simulated parameter sets: u and u + step·e_k (fit units), shape (p + 1, p)."""
-        return u[None, :] + jnp.concatenate([jnp.zeros((1, u.shape[0])), step * jnp.eye(u.shape[0])])
+        """The simulated parameter sets: u and u + step·e_k (fit units), shape (p + 1, …, p);
+        `u` may hold several sets (…, p), each perturbed alike."""
+        p = u.shape[-1]
+        offsets = jnp.concatenate([jnp.zeros((1, p)), step * jnp.eye(p)])
+        return u[None] + offsets.reshape((p + 1,) + (1,) * (u.ndim - 1) + (p,))
 
     def differences(self, a_rows, step):
-        """∂A/∂u from the rows' grids: shape (n_densities, n_grid, p)."""
+        """∂A/∂u from the rows' grids: shape (n_series, n_grid, p)."""
         return jnp.moveaxis((a_rows[1:] - a_rows[0][None]) / step, 0, -1)
 
 
@@ -137,7 +152,10 @@ class FitProblem:
       `Config()`; coarser settings are several % off, docs/validation.md §2).
     - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
     - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
-    - `errors`: the measurement `ErrorModel`.
+    - `errors`: the measurement `ErrorModel` of the contact area.
+    - `observables`: {name: ErrorModel} of the optional observables fitted besides the contact
+      area ("cell_area", "cell_height"); default None: every one the data have, with
+      `OBSERVABLE_ERRORS`; {} fits the contact area only.
     - `shifts`: number of lateral site shifts averaged (discrete models only).
     - `dt`: spacing of the simulated save grid (s).
     - `t_end`: end of the simulated model time (s); default: the longest curve after its
@@ -154,6 +172,7 @@ class FitProblem:
     bounds: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     priors: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     errors: ErrorModel = ErrorModel()
+    observables: Mapping[str, ErrorModel] | None = None
     shifts: int = 1
     dt: float = 2.0
     t_end: float | None = None
@@ -201,6 +220,16 @@ class FitProblem:
                              f"model {model.name!r} has none, so use shifts=1")
         if not self.dt > 0:
             raise ValueError(f"dt must be > 0, got {self.dt}")
+        present = self.curves.observables
+        if self.observables is None:
+            observables = {n: OBSERVABLE_ERRORS[n] for n in present}
+        else:
+            observables = dict(self.observables)
+            for name in observables:
+                if name not in present:
+                    raise ValueError(f"observable {name!r} is not in the data (columns present: "
+                                     f"{', '.join(present) or 'none'})")
+        object.__setattr__(self, "observables", observables)
         validate(start)
         for c in self.curves:
             model.check(start.replace(rho_l=float(c.density)))
@@ -221,7 +250,13 @@ class FitProblem:
 
     @property
     def n_data(self):
-        return sum(c.t.size for c in self.curves)
+        """Number of observations (every observable's measured frames)."""
+        return int(sum(mask.sum() for _, mask, _ in self._measured()))
+
+    @property
+    def series(self):
+        """The fitted observables, contact area first: ((name, ErrorModel), …)."""
+        return (("contact_area", self.errors),) + tuple(self.observables.items())
 
     def density_index(self):
         d = self.densities
@@ -271,49 +306,80 @@ class FitProblem:
 
     # --- model and residuals ------------------------------------------------------------
 
-    def simulator(self, config):
-        """U, t_grid -> (A [m, n_densities, n_grid] µm², (status, steps) [m·n_densities·shifts]).
+    def simulator(self, config, per_curve=False):
+        """U, t_grid -> (A [m, n_series·n_rows, n_grid], (status, steps) [m·n_rows·shifts]).
 
-        `U` holds m sets of the free physical parameters in fit units (shape (m, n_free)). All
-        m × densities × site shifts runs are one flat batch of `make_simulator` (a flat batch:
-        nesting one `vmap` in another ran 2.3× slower), the shifts averaged.
+        `U` holds m sets of the free physical parameters in fit units, shape (m, n_free), each
+        run at every ligand density (n_rows = n_densities); with `per_curve`, shape (m, n_curves,
+        n_free), one set per curve, each run at its curve's density (n_rows = n_curves). All
+        runs are one flat batch of `make_simulator` (a flat batch: nesting one `vmap` in
+        another ran 2.3× slower), the site shifts averaged. The rows of A are observable-major:
+        row o·n_rows + k is observable o of `series` (contact area first) at row k.
         """
         run = make_simulator(self.model, config)
-        n_d, k = len(self.densities), self.shifts
-        rho = jnp.repeat(jnp.asarray(self.densities, dtype=float), k)
+        rows = [c.density for c in self.curves] if per_curve else self.densities
+        n_d, k, names = len(rows), self.shifts, [name for name, _ in self.series]
+        rho = jnp.repeat(jnp.asarray(rows, dtype=float), k)
         shift = jnp.tile(jnp.arange(k) / k, n_d)
 
         def areas(U, t_grid):
             m = U.shape[0]
-            free = {n: jnp.repeat(self.from_u(n, U[:, i]), n_d * k) for i, n in enumerate(self.free)}
+            U = U.reshape(m, n_d, self.n_free) if per_curve else U[:, None, :]
+            free = {n: jnp.repeat(jnp.broadcast_to(self.from_u(n, U[..., i]), (m, n_d)).reshape(-1), k)
+                    for i, n in enumerate(self.free)}
             fixed = {f.name: jnp.full(m * n_d * k, getattr(self.start, f.name), dtype=float)
                      for f in dataclasses.fields(Params) if f.name not in free}
             fixed.update(rho_l=jnp.tile(rho, m), site_shift=jnp.tile(shift, m))
             traj = run(Params(**fixed, **free), t_grid)
-            a = traj.contact_area.reshape(m, n_d, k, -1).mean(axis=2)
-            return a, (traj.status, traj.steps)
+            a = jnp.stack([getattr(traj, n) for n in names]).reshape(len(names), m, n_d, k, -1).mean(axis=3)
+            return jnp.moveaxis(a, 0, 1).reshape(m, len(names) * n_d, -1), (traj.status, traj.steps)
 
         return areas
 
-    def curve_residuals(self, onsets, a_grid, t_grid):
-        """Weighted data residuals of each curve, shape (n_curves, longest curve), padding 0."""
+    def _measured(self):
+        """[(values, mask, ErrorModel)] of each fitted observable, padded like `CurveSet.padded`."""
         pad = self.curves.padded()
-        idx = jnp.asarray(self.density_index())
+        out = [(pad.area, pad.mask, self.errors)]
+        for name, errors in self.observables.items():
+            values, mask = self.curves.padded_observed(name)
+            out.append((values, mask & pad.mask, errors))
+        return out
+
+    def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False):
+        """Weighted data residuals of each curve, shape (n_curves, n_series·longest curve): the
+        curve's observables side by side (`series` order), padding and unmeasured frames 0.
+        `a_grid` comes from `simulator(config, per_curve)`."""
+        pad = self.curves.padded()
+        idx = jnp.arange(self.n_curves) if per_curve else jnp.asarray(self.density_index())
+        n_rows = self.n_curves if per_curve else len(self.densities)
         dt = t_grid[1] - t_grid[0]
+        blocks = []
+        for o, (values, mask, errors) in enumerate(self._measured()):
+            def curve(t, y, ok, k, onset, errors=errors):
+                model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
+                return jnp.where(ok, (model - y) / errors.sigma(y), 0.0)
 
-        def curve(t, area, mask, k, onset):
-            model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
-            return jnp.where(mask, (model - area) / self.errors.sigma(area), 0.0)
+            blocks.append(jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(values), jnp.asarray(mask),
+                                          o * n_rows + idx, onsets))
+        return jnp.concatenate(blocks, axis=1)
 
-        return jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(pad.area), jnp.asarray(pad.mask), idx, onsets)
+    def prior_residuals(self, u):
+        """(u − u_prior)/sd of each prior (log-normal priors), from the free parameters u."""
+        return jnp.asarray([(u[self.free.index(n)] - self.to_u(n, v)) / sd for n, (v, sd) in self.priors.items()],
+                           dtype=u.dtype)
 
     def residuals(self, x, a_grid, t_grid):
         """Weighted data residuals (padded, masked to 0) followed by the prior residuals."""
         data = self.curve_residuals(self.onsets(x), a_grid, t_grid)
-        prior = [(x[self.free.index(n)] - self.to_u(n, v)) / sd for n, (v, sd) in self.priors.items()]
-        return jnp.concatenate([data.ravel(), jnp.asarray(prior, dtype=data.dtype)])
+        return jnp.concatenate([data.ravel(), self.prior_residuals(x[:self.n_free])])
 
     def data_mask(self):
         """Which entries of `residuals` are observations (True) rather than padding or priors."""
-        mask = self.curves.padded().mask.ravel()
+        mask = np.concatenate([m for _, m, _ in self._measured()], axis=1).ravel()
         return np.concatenate([mask, np.zeros(len(self.priors), bool)])
+
+    def data_sigma(self):
+        """σ_obs of the observations, in the order of `residuals`' entries where `data_mask`."""
+        sigma = np.concatenate([np.asarray(e.sigma(jnp.asarray(v))) for v, _, e in self._measured()], axis=1)
+        mask = np.concatenate([m for _, m, _ in self._measured()], axis=1)
+        return sigma.ravel()[mask.ravel()]

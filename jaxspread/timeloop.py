@@ -33,6 +33,7 @@ import numpy as np
 from . import geometry as geo
 from . import laws
 from . import stresses
+from .batch import split_over_devices
 from .models import Frozen
 from .stepping import Explicit, SemiImplicit
 from .stokes import SubstrateBoundary
@@ -185,7 +186,7 @@ class Trajectory(eqx.Module):
     - `t` (s): the save times; NaN for those the run did not reach (failed or interrupted),
       and so are all fields there.
     - `contact_area` (µm²), `contact_radius` (µm), `cell_area` A_cell (µm², the contact disk
-      included), `volume` (µm³), `tension` τ (mN/m, Eq 1).
+      included), `volume` (µm³), `tension` τ (mN/m, Eq 1); the property `cell_height` (µm).
     - `protrusion`: the applied protrusion stress at the leading edge (Pa, Eqs 11, 13).
     - `bound_sites`: the (soft) number of bound rings (discrete models; 0 otherwise).
     - `transition_area`: A_c,trans (µm², Eq 11), the contact area latched when A_cell reached
@@ -211,6 +212,11 @@ class Trajectory(eqx.Module):
     fail_time: jax.Array
     steps: jax.Array
     volume_correction: jax.Array
+
+    @property
+    def cell_height(self):
+        """The cell's height (µm): its highest free-surface point above the substrate z = 0."""
+        return jnp.max(self.z, axis=-1)
 
     def message(self):
         """The status in words, with the time of failure (concrete trajectories; worst member)."""
@@ -427,7 +433,7 @@ def over_batch(fn, params, *rest_axes):
     return jax.vmap(fn, in_axes=(axes, *rest_axes))
 
 
-def make_simulator(model, config=Config(), t_end=None):
+def make_simulator(model, config=Config(), t_end=None, *, devices=None):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
     The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
@@ -437,7 +443,10 @@ def make_simulator(model, config=Config(), t_end=None):
     once the latch has closed (under `vmap`: once it has for every member, or the member
     failed or reached the first pass's limits). `t_save` must be
     sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
-    batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n.
+    batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n,
+    the members split over the devices of `batch.batch_mesh(devices)` (None: all of
+    `jax.devices()`, every process's after `jaxspread.distributed.initialize`; an int: the first
+    that many) and the `Trajectory` replicated on them (`batch.split_over_devices`).
     For concrete runs prefer `simulate`, which validates, runs to the end and can be interrupted.
     """
     from .models import as_model
@@ -470,7 +479,7 @@ def make_simulator(model, config=Config(), t_end=None):
     def run(params, t_save):
         return over_batch(one, params, None)(params, t_save)
 
-    return run
+    return split_over_devices(run, devices)
 
 
 def interpolate(ys, t_save, reached_before=None):

@@ -1,15 +1,18 @@
 """Batches of cells: `Params` whose fields hold 1-D arrays of one length, and their device mesh.
 
 Build a batch with `stack_params` (from a list of `Params`) or `broadcast_params` (one `Params`
-with some fields replaced by 1-D arrays) and run it with `simulate` (one `vmap`, the members
-split over the devices of `batch_mesh`: `NamedSharding(mesh, PartitionSpec("batch"))`, no
-communication between members). Multi-host: call `jax.distributed.initialize()` first in every
-process, and call `simulate` with the same batch in every process.
+with some fields replaced by 1-D arrays) and run it with `simulate` or `make_simulator` (one
+`vmap`, the members split over the devices of `batch_mesh`: `NamedSharding(mesh,
+PartitionSpec("batch"))`, no communication between members). `batch_mesh` spans
+`jax.devices()`, which after `jaxspread.distributed.initialize` are the devices of every process:
+the same code then splits a batch over processes and hosts (docs/distributed.md), provided every
+process runs the same program with the same batch.
 """
 
 import jax
+import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .params import Params, names
 
@@ -78,3 +81,57 @@ def batch_mesh(devices=None):
     if len(set(devices)) != len(devices):
         raise ValueError("devices must not repeat")
     return Mesh(np.array(devices), (BATCH_AXIS,))
+
+
+def padded_size(n, mesh):
+    """The batch size n rounded up to a multiple of the number of devices of `mesh`."""
+    return -(-n // mesh.devices.size) * mesh.devices.size
+
+
+def split_over_devices(fn, devices=None):
+    """`fn(params, *rest)` with a batch `params` split over the devices of `batch_mesh(devices)`.
+
+    For traced code (`jit`, `grad`, `jacfwd`): the batch (the fields holding 1-D arrays of one
+    length n) is padded to `padded_size` by repeating its last member (valid parameters, so the
+    padding cannot fail), constrained to `NamedSharding(mesh, PartitionSpec("batch"))`, and
+    every leaf of the result (leading axis: the padded batch) is constrained to be replicated
+    and cut back to n. So every process holds the whole result, and what follows (residuals,
+    a loss, its gradient) is the same program in every process. The mesh is made when traced,
+    i.e. after `jax.distributed.initialize`; a single cell, or one device, runs `fn` unchanged.
+    """
+    def split(params, *rest):
+        sizes = {np.shape(v)[0] for v in jax.tree_util.tree_leaves(params) if np.ndim(v) == 1}
+        if len(sizes) != 1:  # a single cell (or a malformed batch, which `fn` reports)
+            return fn(params, *rest)
+        mesh = batch_mesh(devices)
+        if mesh.devices.size == 1:
+            return fn(params, *rest)
+        n = sizes.pop()
+        pad = padded_size(n, mesh) - n
+        members = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+        whole = NamedSharding(mesh, PartitionSpec())
+
+        def place(v):
+            if np.ndim(v) != 1:
+                return v
+            v = jnp.asarray(v)
+            if pad:
+                v = jnp.concatenate([v, jnp.repeat(v[-1:], pad)])
+            return jax.lax.with_sharding_constraint(v, members)
+
+        out = fn(jax.tree_util.tree_map(place, params), *rest)
+        return jax.tree_util.tree_map(lambda a: jax.lax.with_sharding_constraint(a, whole)[:n], out)
+
+    return split
+
+
+def to_host(tree):
+    """Numpy copies of the arrays of `tree`, gathered from every process where they are split."""
+    def host(a):
+        if isinstance(a, jax.Array) and not (a.is_fully_addressable or a.is_fully_replicated):
+            from jax.experimental import multihost_utils
+
+            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+        return np.asarray(a)
+
+    return jax.tree_util.tree_map(host, tree)

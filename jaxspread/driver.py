@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
-from .batch import BATCH_AXIS, batch_mesh
+from .batch import BATCH_AXIS, batch_mesh, padded_size, to_host
 from .models import as_model
 from .params import Params, names, validate
 from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, first_pass, interpolate, last_pass, over_batch,
@@ -125,10 +125,10 @@ def simulate(params, model, t_save, config: Config = Config(), *, devices=None):
             while True:
                 carry, active = _chunk(model, config, params, t_dev, carry, phase, jnp.asarray(t_end, dtype=float))
                 steps += CHUNK
-                active = np.asarray(active)
+                active = to_host(active)  # split over processes in a multi-process run
                 if every and steps // every > shown:
                     shown = steps // every
-                    _print_progress(carry[0], active)
+                    _print_progress(to_host(carry[0]), active)
                 if not active.any() or (last and steps >= cap):  # a first pass ends within its Phase
                     break
         except KeyboardInterrupt:
@@ -148,8 +148,7 @@ def _place(params, t_save, n, devices):
     if n is None:
         return Params(**{name: jnp.asarray(getattr(params, name), float) for name in names()}), jnp.asarray(t_save), 0
     mesh = batch_mesh(devices)
-    n_dev = mesh.devices.size
-    padded = -(-n // n_dev) * n_dev
+    padded = padded_size(n, mesh)
     shard = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
 
     def leaf(v):
@@ -212,12 +211,7 @@ def _trajectory(model, config, params, t_save, carry):
 
 
 def _finish(model, config, params, t_save, carry, n, n_pad, interrupted=False):
-    traj = _trajectory(model, config, params, t_save, carry)
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        traj = multihost_utils.process_allgather(traj, tiled=True)
-    traj = jax.tree_util.tree_map(np.asarray, traj)
+    traj = to_host(_trajectory(model, config, params, t_save, carry))
     if n is not None and n_pad:
         traj = jax.tree_util.tree_map(lambda a: a[:n], traj)
     if interrupted:

@@ -6,10 +6,12 @@
   the intervals `Profiles` and `profile_likelihood`, the solvers `LevenbergMarquardt` and
   `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.search`, `fitting.intervals`,
   `fitting.solvers`);
-- plots: `plot_fit`, `plot_waterfall`, `plot_profiles` (`fitting.plots`), `plot_summary`
+- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`fitting.plots`), `plot_summary`
   (`fitting.metrics`);
 - Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
   (`fitting.posterior`; the `posterior` extra: blackjax, arviz);
+- cell-to-cell variability: `RandomEffects`, `fit_population`, `PopulationResult`
+  (`fitting.population`);
 - bundled synthetic data: `example_data_path` (`fitting.example`).
 """
 
@@ -32,7 +34,12 @@ from .metrics import plot_summary as plot_summary
 from .metrics import summarize as summarize
 from .plots import plot_fit as plot_fit
 from .plots import plot_profiles as plot_profiles
+from .plots import plot_population as plot_population
 from .plots import plot_waterfall as plot_waterfall
+from .population import PopulationResult as PopulationResult
+from .population import RandomEffects as RandomEffects
+from .population import fit_population as fit_population
+from .population import format_population as format_population
 from .problem import OBSERVABLE_ERRORS as OBSERVABLE_ERRORS
 from .posterior import Posterior as Posterior
 from .posterior import PosteriorResult as PosteriorResult

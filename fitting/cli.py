@@ -5,7 +5,9 @@
   95 % profile-likelihood intervals unless `--no-intervals`) and writes `DIR/fit.json`,
   `DIR/fit.png`, `DIR/waterfall.png`, `DIR/profiles.png` and, after every iteration and before
   it is printed, `DIR/fit_state.json`; `--resume` continues from that state (the same options
-  are required).
+  are required). Optional columns `cell_area_um2` and `cell_height_um` of the data enter the fit
+  when present. `--random-effects s0[,...]` then fits a log-normal population with per-cell
+  values of those parameters (`DIR/population.json`, `DIR/population.png`).
 - `jaxspread demo [--out DIR]`: the main job on the bundled synthetic example data: the paper's
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
@@ -119,6 +121,7 @@ def prepare(args, curves):
     anything is created.
     """
     problem = build_problem(args, curves)
+    _random_effects(args, problem)
     state = load_state(args, pathlib.Path(args.out) / STATE_FILE) if args.resume else None
     out, _ = output.prepare_out_dir(args.out)
     return problem, state, out
@@ -229,14 +232,47 @@ def _guarded(command, args, work):
         return _interrupted(command, out)
 
 
+def run_population(args, problem, result, out):
+    """The random-effects fit started from the fixed-effects `result`; writes population.json/.png."""
+    from .plots import plot_population
+    from .population import RandomEffects, fit_population, format_population
+
+    effects = RandomEffects(_random_effects(args, problem))
+    population = fit_population(problem, result, effects)
+    payload = population.to_json()
+    payload["model"] = problem.model.name
+    payload["data"] = str(args.data)
+    output.write_json(out / "population.json", payload)
+    plot_population(problem, population, out / "population.png")
+    print("\npopulation (random effects on " + ", ".join(effects.names) + ")")
+    print(format_population(population))
+    return population
+
+
+def _random_effects(args, problem):
+    names = tuple(n.strip() for n in (getattr(args, "random_effects", None) or "").split(",") if n.strip())
+    for name in names:
+        if name not in problem.free:
+            raise FitError(f"--random-effects {name!r}: not a free parameter (--free {','.join(problem.free)})")
+    return names
+
+
 def _cmd_fit(args):
     def work(curves, problem, state, out):
         for s in curves.skipped:
             print(f"note: skipped line {s.row} ({s.reason})", flush=True)
+        if problem.observables:
+            print("observables besides the contact area: " + ", ".join(problem.observables), flush=True)
         result = run_fit(args, problem, state, out)
         print(format_result(result))
         print(f"wrote {out / 'fit.json'}, fit.png, waterfall.png" + (", profiles.png" if result.profiles else ""))
-        return exit_status(result)
+        status = exit_status(result)
+        if getattr(args, "random_effects", None):
+            population = run_population(args, problem, result, out)
+            print(f"wrote {out / 'population.json'}, population.png")
+            if population.outcome == "failed":
+                status = EXIT_FAILED
+        return status
 
     return _guarded("fit", args, work)
 
@@ -282,6 +318,9 @@ def add_fit(subparsers):
     add_model_options(p)
     p.add_argument("--out", required=True, metavar="DIR")
     _add_common(p)
+    p.add_argument("--random-effects", default=None, metavar="A,B,...",
+                   help="after the fit, fit a log-normal population: per-cell values of these free "
+                   "parameters, their median and spread (Laplace; population.json)")
     p.set_defaults(handler=_cmd_fit)
 
 

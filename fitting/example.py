@@ -25,7 +25,7 @@ import numpy as np
 
 from .data import Curve, CurveSet, write_curves
 
-__all__ = ["DENSITIES", "example_data_path", "make_example", "noisy_curves", "true_areas", "true_series"]
+__all__ = ["DENSITIES", "ClosedForm", "closed_form_area", "closed_form_population", "example_data_path", "make_example", "noisy_curves", "true_areas", "true_series"]
 
 DENSITIES = (100.0, 300.0, 1000.0, 3000.0)
 CELLS_PER_DENSITY = 5
@@ -128,6 +128,52 @@ def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0), observed
             extra[name] = np.maximum(clean + noise, 0.0)
         curves.append(Curve(f"cell_{int(rho)}", rho, tau + onset, area, observed=extra))
         truth[curves[-1].cell_id] = onset
+    return CurveSet(tuple(curves)), truth
+
+
+class ClosedForm:
+    """A stand-in for `jaxspread.make_simulator(model, config)` with a closed form, to check the
+    statistics of the fitting layer where simulations would take hours (tests, benchmarks):
+    A(t) = 150 µm² · (s0/0.8 µm) · ρ/(ρ + 300 µm⁻²) · (1 − exp(−t σ_prot,max/(3529 Pa · 15 s))).
+    Use it as `monkeypatch.setattr(fitting.problem, "make_simulator", lambda model, config: ClosedForm)`.
+    """
+
+    def __init__(self, params, t):
+        import jax.numpy as jnp
+
+        self.contact_area = closed_form_area(params.s0[:, None], params.sigma_prot_max[:, None],
+                                             params.rho_l[:, None], t[None, :])
+        self.status = jnp.zeros(params.s0.shape, int)
+        self.steps = jnp.ones(params.s0.shape, int)
+
+
+def closed_form_area(s0, sigma_prot_max, rho, t):
+    """The contact area (µm²) of `ClosedForm` (numpy or jax arrays; t ≥ 0 in s)."""
+    import jax.numpy as jnp
+
+    return 150.0 * s0 / 0.8 * rho / (rho + 300.0) * (1.0 - jnp.exp(-t * sigma_prot_max / (3529.0 * 15.0)))
+
+
+def closed_form_population(seed, spread=0.2, cells=3, densities=DENSITIES, errors=None):
+    """Curves of a log-normal population of `ClosedForm` cells: s0 = 0.8 µm · exp(spread·z) per
+    cell, σ_prot,max = 3529 Pa, onsets uniform in (10, 30) s, frames every 2 s from 6 s before
+    contact to 120 s after, noise of `errors` (default `fitting.ErrorModel()`). Returns
+    (CurveSet, {cell_id: s0})."""
+    from .problem import ErrorModel
+
+    errors = errors or ErrorModel()
+    rng = np.random.default_rng(seed)
+    curves, truth = [], {}
+    for rho in densities:
+        for k in range(cells):
+            s0 = 0.8 * np.exp(spread * rng.standard_normal())
+            onset = rng.uniform(10.0, 30.0)
+            tau = np.arange(-6.0, 120.0, 2.0)
+            true = np.where(tau < 0, 0.0, np.asarray(closed_form_area(s0, 3529.0, rho, np.maximum(tau, 0.0))))
+            sigma = np.sqrt(errors.absolute**2 + (errors.relative * true) ** 2)
+            cid = f"d{int(rho)}_c{k}"
+            curves.append(Curve(cid, rho, tau + onset, np.maximum(true + sigma * rng.standard_normal(tau.size), 0.0)))
+            truth[cid] = s0
     return CurveSet(tuple(curves)), truth
 
 

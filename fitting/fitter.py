@@ -84,7 +84,7 @@ class Objective:
             while True:
                 key = (name, self.max_steps)
                 if key not in self._programs:
-                    raw = self.problem.simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+                    raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
                     self._programs[key] = build(lambda U: raw(U, self.t_grid))
                 shape = (name,) + tuple(np.shape(a) for a in args)
                 t = time.perf_counter()
@@ -105,6 +105,10 @@ class Objective:
                 print(f"  step budget exhausted: max_steps raised to {self.max_steps} (recompiling)", flush=True)
 
         return call
+
+    def _simulator(self, config):
+        """The traced simulator behind `program` (`FitProblem.simulator`)."""
+        return self.problem.simulator(config)
 
     def areas(self, U, grow=True):
         """Simulated contact areas (m, n_densities, n_grid) of m sets of the free parameters (fit units).
@@ -188,7 +192,7 @@ class Objective:
 
     def traceable_cost(self):
         """A pure x -> ½‖r‖² at the current step budget (for line searches that trace it)."""
-        raw = self.problem.simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+        raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
         cost = self._cost_program(lambda U: raw(U, self.t_grid))
         return jax.jit(lambda x: cost(x)[0])
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from jaxspread import plotting
 
-__all__ = ["fitted_curves", "plot_fit", "plot_profiles", "plot_waterfall"]
+__all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_profiles", "plot_waterfall"]
 
 
 def fitted_curves(problem, result):
@@ -115,4 +115,28 @@ def plot_profiles(result, path):
         ax.set_xscale("log")
         ax.set_xlabel(name)
         ax.set_ylabel("Δχ²")
+    fig.savefig(path, dpi=100)
+
+
+def plot_population(problem, result, path):
+    """Write a PNG of a random-effects fit: each cell's value of every parameter with a random
+    effect against its ligand density (log scale), the population median (line) and its 95 %
+    interval (band), and the median·exp(±1.96 ω) range that holds 95 % of the population (dashes)."""
+    effects = list(result.effects)
+    fig = plotting.figure((3.6 * len(effects), 3.4))
+    axes = np.atleast_1d(fig.subplots(1, len(effects)))
+    densities = np.asarray([c.density for c in problem.curves])
+    for ax, name in zip(axes, effects):
+        values = np.asarray([result.cells[c.cell_id][name] for c in problem.curves])
+        median, (lo, hi), w = result.medians[name], result.median_intervals[name], result.spreads[name]
+        ax.axhspan(lo, hi, color="C0", alpha=0.15, label="median, 95 % interval")
+        ax.axhline(median, color="C0", lw=1.5)
+        for f in (np.exp(-1.96 * w), np.exp(1.96 * w)):
+            ax.axhline(median * f, color="C0", ls="--", lw=0.8)
+        ax.semilogx(densities, values, "o", color="C3", ms=4, label="cells")
+        ax.set_yscale("log")
+        ax.set_xlabel("ligand density (µm⁻²)")
+        ax.set_ylabel(name)
+        ax.set_title(f"{name}: median {median:.3g}, ω = {w:.2g}", fontsize=9)
+        ax.legend(fontsize=7)
     fig.savefig(path, dpi=100)

@@ -1,0 +1,76 @@
+"""Random effects: the Laplace objective against the exact marginal likelihood of a linear mixed
+model, and a population recovered by `fit_population` with a closed-form stand-in simulator
+(`fitting.example.ClosedForm`; its interval coverage is measured in benchmarks/population_coverage.py)."""
+
+import numpy as np
+import pytest
+
+import fitting.problem as problem_module
+from fitting import FitProblem, MultiStart, RandomEffects, fit, fit_population, plot_population
+from fitting.example import ClosedForm, closed_form_population
+from fitting.population import Laplace
+
+
+def test_laplace_objective_is_the_exact_marginal_likelihood_of_a_linear_mixed_model():
+    rng = np.random.default_rng(1)
+    n, m = 6, 8
+    x = rng.uniform(0, 1, (n, m))
+    y = 1.0 + 2.0 * x + 1.5 * rng.standard_normal((n, 1)) + rng.standard_normal((n, m))
+    X = np.stack([np.ones(n * m), x.ravel()], axis=1)
+    Z = np.kron(np.eye(n), np.ones((m, 1)))
+    z = np.concatenate([[0.7, 1.5], 0.1 * rng.standard_normal(n)])  # any linearisation point
+    for omega in (0.05, 0.3, 0.5, 2.0):
+        r = np.concatenate([X @ z[:2] + Z @ z[2:] - y.ravel(), z[2:] / omega])
+        J = np.block([[X, Z], [np.zeros((n, 2)), np.eye(n) / omega]])
+        laplace = Laplace(z, r, J, n=n, p=2, q=1)
+        V = np.eye(n * m) + omega**2 * Z @ Z.T
+        Vi = np.linalg.inv(V)
+        beta = np.linalg.solve(X.T @ Vi @ X, X.T @ Vi @ y.ravel())
+        e = y.ravel() - X @ beta
+        exact = e @ Vi @ e + np.linalg.slogdet(V)[1]
+        assert laplace.value(omega) == pytest.approx(exact, rel=1e-10)
+        # pinned: β0 held at 0.2, β1 re-optimised
+        e0 = y.ravel() - 0.2
+        b1 = (x.ravel() @ Vi @ e0) / (x.ravel() @ Vi @ x.ravel())
+        e1 = e0 - b1 * x.ravel()
+        assert laplace.value(omega, pinned=(0, 0.2)) == pytest.approx(e1 @ Vi @ e1 + np.linalg.slogdet(V)[1], rel=1e-10)
+    # the ω step finds the maximum of the exact marginal likelihood
+    w, _ = laplace.best_omega((1e-3, 3.0))
+    grid = np.exp(np.linspace(np.log(0.05), np.log(3.0), 400))
+    values = [Laplace(z, np.concatenate([X @ z[:2] + Z @ z[2:] - y.ravel(), z[2:] / g]),
+                      np.block([[X, Z], [np.zeros((n, 2)), np.eye(n) / g]]), n, 2, 1).value(g) for g in grid]
+    assert w[0] == pytest.approx(grid[int(np.argmin(values))], rel=0.02)
+
+
+def test_population_median_spread_and_cells_are_recovered(monkeypatch, tmp_path):
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config: ClosedForm)
+    curves, truth = closed_form_population(seed=0)
+    problem = FitProblem(curves, "protrusive", ("s0", "sigma_prot_max"),
+                         start=problem_module.Params(s0=0.6, sigma_prot_max=3000.0), dt=1.0)
+    pooled = fit(problem, search=MultiStart(starts=1, polish=1), intervals=None, progress=False)
+    result = fit_population(problem, pooled, RandomEffects(("s0",), spread=0.4), progress=False)
+    lo, hi = result.median_intervals["s0"]
+    assert lo < 0.8 < hi and hi / lo < 1.5
+    lo, hi = result.median_intervals["sigma_prot_max"]
+    assert lo < 3529.0 < hi
+    sample = np.std(np.log(list(truth.values())), ddof=1)  # the spread these 12 cells have
+    lo, hi = result.spread_intervals["s0"]
+    assert lo < sample < hi and lo < 0.2 < hi and 0.05 < lo and hi < 0.6
+    for cid, s0 in truth.items():
+        assert abs(np.log(result.cells[cid]["s0"] / s0)) < 0.05
+    assert 0.8 < result.chi2_per_point < 1.25 and result.pooled_chi2_per_point > 3.0 * result.chi2_per_point
+    assert result.converged and result.rounds[-1]["outcome"] == "converged"
+    assert result.to_json()["spreads"]["s0"] == result.spreads["s0"]
+    plot_population(problem, result, tmp_path / "population.png")
+    assert (tmp_path / "population.png").stat().st_size > 10_000
+
+
+def test_random_effects_must_be_free_parameters(tmp_path, capsys):
+    from jaxspread_cli import main
+
+    data = tmp_path / "d.csv"
+    data.write_text("cell_id,ligand_density_per_um2,time_s,contact_area_um2\na,300,0,0\na,300,2,5\n")
+    code = main(["fit", str(data), "--model", "discrete", "--free", "s0,t0", "--random-effects", "d0",
+                 "--out", str(tmp_path / "out")])
+    assert code == 2 and "--random-effects 'd0': not a free parameter" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

@@ -7,7 +7,9 @@
   it is printed, `DIR/fit_state.json`; `--resume` continues from that state (the same options
   are required). Optional columns `cell_area_um2` and `cell_height_um` of the data enter the fit
   when present. `--random-effects s0[,...]` then fits a log-normal population with per-cell
-  values of those parameters (`DIR/population.json`, `DIR/population.png`).
+  values of those parameters (`DIR/population.json`, `DIR/population.png`); `--posterior`
+  samples the posterior by NUTS around the fit (`DIR/posterior/`: posterior.nc, summary.json,
+  trace.png, pair.png; for small problems).
 - `jaxspread demo [--out DIR]`: the main job on the bundled synthetic example data: the paper's
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
@@ -249,6 +251,28 @@ def run_population(args, problem, result, out):
     return population
 
 
+def run_posterior(args, problem, result, out):
+    """NUTS around the fit's optimum (`fitting.sample_posterior`); writes DIR/posterior/."""
+    from .posterior import Posterior, sample_posterior
+
+    settings = Posterior(chains=args.chains, warmup=args.posterior_samples, samples=args.posterior_samples)
+    print(f"\nposterior: NUTS, {settings.chains} chains × ({settings.warmup} warm-up + {settings.samples}) draws",
+          flush=True)
+    post = sample_posterior(problem, result, settings)
+    paths = post.save(out / "posterior")
+    print(f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}")
+    for name in problem.free:
+        s, (lo, hi) = post.summary[name], post.intervals[name]
+        prof = result.intervals.get(name)
+        prof_text = "" if prof is None else f"[{prof[0]:.4g}, {prof[1]:.4g}]"
+        print(f"{name:>18} {s['mean']:11.5g} {f'[{lo:.4g}, {hi:.4g}]':>26} {prof_text:>26} "
+              f"{s['r_hat']:6.3f} {s['ess_bulk']:6.0f}")
+    print(f"{post.gradients} gradients in {post.wall_time:.0f} s ({post.seconds_per_batch:.2f} s per batch of "
+          f"{settings.chains} chains), {post.divergences} divergences; wrote {paths['netcdf']}, summary.json, "
+          "trace.png, pair.png")
+    return post
+
+
 def _random_effects(args, problem):
     names = tuple(n.strip() for n in (getattr(args, "random_effects", None) or "").split(",") if n.strip())
     for name in names:
@@ -272,6 +296,8 @@ def _cmd_fit(args):
             print(f"wrote {out / 'population.json'}, population.png")
             if population.outcome == "failed":
                 status = EXIT_FAILED
+        if getattr(args, "posterior", False):
+            run_posterior(args, problem, result, out)
         return status
 
     return _guarded("fit", args, work)
@@ -321,6 +347,13 @@ def add_fit(subparsers):
     p.add_argument("--random-effects", default=None, metavar="A,B,...",
                    help="after the fit, fit a log-normal population: per-cell values of these free "
                    "parameters, their median and spread (Laplace; population.json)")
+    p.add_argument("--posterior", action="store_true",
+                   help="after the fit, sample the posterior by NUTS (small problems: each draw "
+                   "simulates every density several times; DIR/posterior/)")
+    p.add_argument("--posterior-samples", type=number(1, 100000, integer=True), default=500, metavar="N",
+                   help="warm-up and kept draws per chain (default %(default)s)")
+    p.add_argument("--chains", type=number(1, 64, integer=True), default=4, metavar="N",
+                   help="posterior chains, run in one vmap (default %(default)s)")
     p.set_defaults(handler=_cmd_fit)
 
 

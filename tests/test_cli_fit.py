@@ -138,3 +138,28 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
     assert len(state["screening"]["x"]) == 4 and state["polished"] == []
     current = state["current"]
     assert current["iteration"] >= 1 and len(current["history"]) == current["iteration"] + 1
+
+
+@pytest.mark.slow
+def test_fit_with_observables_random_effects_and_posterior_writes_everything(tmp_path):
+    # Two cells at two densities with the optional observables: every stage of `fit` end to end.
+    t = np.arange(0.0, 30.0, 2.0)
+    rise = 1.0 - np.exp(-np.maximum(t - 4.0, 0.0) / 12.0)
+    curves = CurveSet(tuple(
+        Curve(f"c{k}", rho, t, 40.0 * (k + 1) * rise + 0.05,
+              observed={"cell_area": 227.0 + 5.0 * rise, "cell_height": 8.0 - 1.5 * rise})
+        for k, rho in enumerate((300.0, 3000.0))))
+    data = tmp_path / "obs.csv"
+    write_curves(data, curves)
+    out = tmp_path / "o"
+    code = main(["fit", str(data), "--model", "protrusive", "--free", "s0,sigma_prot_max", "--n-free", "6",
+                 "--out", str(out), "--starts", "1", "--max-iter", "2", "--no-intervals",
+                 "--random-effects", "s0", "--posterior", "--posterior-samples", "4", "--chains", "2"])
+    assert code in (0, 1, 3)  # the fit's outcome at 2 iterations; the stages must all run
+    fit_json = json.loads((out / "fit.json").read_text())
+    assert fit_json["n_data"] == 3 * 2 * t.size
+    population = json.loads((out / "population.json").read_text())
+    assert set(population["cells"]) == {"c0", "c1"} and population["effects"] == ["s0"]
+    for name in ("population.png", "posterior/posterior.nc", "posterior/summary.json", "posterior/trace.png",
+                 "posterior/pair.png"):
+        assert (out / name).stat().st_size > 0, name

@@ -129,9 +129,9 @@ class PosteriorResult:
     - `failures`: {status name: count} of failed simulations among all the sampler ran (under
       `vmap` a chain whose trajectory has ended is simulated along with the others, so a
       failure can be counted more than once).
-    - `gradients`: leapfrog gradient evaluations, summed over chains (warm-up included);
-      `batches`: batched gradient evaluations (one `vmap` over the chains each: the chains of
-      one iteration wait for the longest trajectory).
+    - `gradients`: gradient evaluations summed over chains, warm-up and each chunk's rebuilt
+      start included; `batches`: batched gradient evaluations (one `vmap` over the chains each:
+      the chains of one iteration wait for the longest trajectory), what sets the cost.
     - `wall_time`, `warmup_time`: s (compilation included); `max_steps`: the scan length.
     """
 
@@ -206,10 +206,6 @@ def log_density(problem: FitProblem, simulator, t_grid, gradient="forward", erro
         r = problem.residuals(x, a, t_grid) * weight
         return -0.5 * jnp.sum(r * r)
 
-    def areas(u):
-        a, (status, _) = simulator(u[None], t_grid)
-        return a[0], status
-
     def cost(x):
         a, (status, _) = simulator(x[None, :p], t_grid)
         return from_areas(x, a[0]), status
@@ -226,7 +222,7 @@ def log_density(problem: FitProblem, simulator, t_grid, gradient="forward", erro
             v, (g_x, g_a) = jax.value_and_grad(from_areas, argnums=(0, 1))(x, a)
             g = g_x.at[:p].add(jnp.tensordot(g_a, da, axes=g_a.ndim))
         if on_status is not None:  # a callback once per batch (not per chain), tied to the value
-            v = v + jax.pure_callback(_counted(on_status), jax.ShapeDtypeStruct((), v.dtype), status,
+            v = v + jax.pure_callback(_counted(on_status, v.dtype), jax.ShapeDtypeStruct((), v.dtype), status,
                                       vmap_method="expand_dims")
         ok = jnp.all(status == Status.OK) & jnp.isfinite(v) & jnp.all(jnp.isfinite(g))
         return jnp.where(ok, v, -jnp.inf), jnp.where(ok, g, 0.0)
@@ -235,23 +231,19 @@ def log_density(problem: FitProblem, simulator, t_grid, gradient="forward", erro
     def logp(x):
         return value_and_grad(x)[0]
 
-    def fwd(x):
-        v, g = value_and_grad(x)
-        return v, g
-
     def bwd(g, ct):
         return (ct * g,)
 
-    logp.defvjp(fwd, bwd)
+    logp.defvjp(value_and_grad, bwd)  # the gradient is the forward pass's residual
     return logp
 
 
-def _counted(on_status):
-    """`on_status` as a callback returning 0.0 of the value's shape (a batch: one zero per run)."""
+def _counted(on_status, dtype):
+    """`on_status` as a callback returning 0 of the value's shape (a batch: one zero per run)."""
     def call(status):
         status = np.asarray(status)
         on_status(status)
-        return np.zeros(status.shape[:-1])
+        return np.zeros(status.shape[:-1], dtype)
 
     return call
 
@@ -348,7 +340,8 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
     - `posterior`: the `Posterior` settings.
     - `progress`: print a line per chunk of iterations.
     - `max_steps`: the simulator's scan length (default: the result's, or 1.5 × the default
-      budget as in `fitting.fit`); doubled while a chain's start exhausts it.
+      budget as in `fitting.fit`). It is not grown: a run that exhausts it is a rejected
+      proposal (a divergence, counted in `failures` as MAX_STEPS).
 
     **Returns:** a `PosteriorResult`.
     """
@@ -369,65 +362,76 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
     X0, cov = _initial_points(x0, cov, problem, posterior, key_init)
     n = x0.size
     tally = _Tally()
-    while True:  # a budget exhausted at a chain's start is grown (as in the fit); later, a rejection
-        config = dataclasses.replace(problem.config, max_steps=objective.max_steps)
-        logp = log_density(problem, problem.simulator(config), objective.t_grid, posterior.gradient,
-                           posterior.error_scale, tally)
-        say(f"posterior: {posterior.chains} chains over {n} unknowns ({', '.join(problem.free)} and "
-            f"{problem.n_curves} onsets), {posterior.gradient}-mode gradients, scan of {objective.max_steps} "
-            "steps; compiling ...", flush=True)
-        init = jax.jit(jax.vmap(lambda x: blackjax.nuts.init(x, logp)))
-        tally.counts = {}
-        states = init(jnp.asarray(X0))
-        if tally.counts.get(int(Status.MAX_STEPS), 0) == 0:
-            break
-        objective.max_steps *= 2
-        say(f"  step budget exhausted at a start: max_steps raised to {objective.max_steps}", flush=True)
-    lp0 = np.asarray(states.logdensity)
-    if not np.isfinite(lp0).any():
-        raise RuntimeError(f"no chain's start simulates (failures: {tally.failures()})")
-    if not np.isfinite(lp0).all():  # a dispersed start that fails begins at a good one instead
-        X0 = np.where(np.isfinite(lp0)[:, None], X0, X0[int(np.argmax(lp0))][None, :])
-        states = init(jnp.asarray(X0))
+    config = dataclasses.replace(problem.config, max_steps=objective.max_steps)
+    logp = log_density(problem, problem.simulator(config), objective.t_grid, posterior.gradient,
+                       posterior.error_scale, tally)
+    step = _iteration(logp, posterior, n)
+
+    def chunk(positions, adaptation, rows, keys):
+        # The chains' states are rebuilt from their positions (one batched gradient per chunk), so
+        # one compiled program serves the start and every chunk.
+        states = jax.vmap(lambda x: blackjax.nuts.init(x, logp))(positions)
+        start = states.logdensity
+        (states, *adaptation), stats = jax.lax.scan(step, (states, *adaptation), (rows, keys))
+        return states.position, tuple(adaptation), stats, start
+
+    run_chunk = jax.jit(chunk)
+    say(f"posterior: {posterior.chains} chains over {n} unknowns ({', '.join(problem.free)} and "
+        f"{problem.n_curves} onsets), {posterior.gradient}-mode gradients, scan of {objective.max_steps} "
+        "steps; compiling ...", flush=True)
     mm_init = mass_matrix_adaptation(not posterior.dense_mass)[0]
     da_init = dual_averaging_adaptation(posterior.target_acceptance)[0]
     imm = jnp.asarray(cov if posterior.dense_mass else np.diag(cov))
     step_size = jnp.asarray(0.5)
-    carry = (states, da_init(step_size), mm_init(n, imm), step_size, imm)
+    adaptation = (da_init(step_size), mm_init(n, imm), step_size, imm)
+    positions = jnp.asarray(X0)
 
     schedule = posterior.schedule()
     total = schedule.shape[0]
     pad = (-total) % posterior.chunk  # extra sampling rows, discarded: one compiled chunk length
-    rows = np.concatenate([schedule, np.zeros((pad, 4), int)])
+    rows = jnp.asarray(np.concatenate([schedule, np.zeros((pad, 4), int)]))
     keys = jax.random.split(key_run, rows.shape[0])
-    run_chunk = jax.jit(lambda c, r, k: jax.lax.scan(_iteration(logp, posterior, n), c, (r, k)))
-    stats, warmup_time = [], 0.0
-    for i in range(0, rows.shape[0], posterior.chunk):
-        carry, s = run_chunk(carry, jnp.asarray(rows[i:i + posterior.chunk]), keys[i:i + posterior.chunk])
+    stats, warmup_time, i, calls = [], 0.0, 0, 0
+    while i < rows.shape[0]:
+        out = run_chunk(positions, adaptation, rows[i:i + posterior.chunk], keys[i:i + posterior.chunk])
+        calls += 1
+        if i == 0:
+            lp0 = np.asarray(out[3])
+            if not np.isfinite(lp0).any():
+                raise RuntimeError(f"no chain's start simulates (failures: {tally.failures()})")
+            if not np.isfinite(lp0).all():  # a dispersed start that fails begins at the best one
+                say(f"  {int(np.sum(~np.isfinite(lp0)))} starts do not simulate: moved to the best start", flush=True)
+                positions = jnp.where(jnp.isfinite(jnp.asarray(lp0))[:, None], positions,
+                                      positions[int(np.argmax(lp0))][None, :])
+                continue
+        positions, adaptation, s, _ = out
         s = jax.tree_util.tree_map(np.asarray, s)
         stats.append(s)
-        done = min(i + posterior.chunk, total)
-        if i < posterior.warmup <= i + posterior.chunk:
+        i += posterior.chunk
+        done = min(i, total)
+        if i - posterior.chunk < posterior.warmup <= i:
             warmup_time = time.perf_counter() - t_start
-        phase = "warm-up" if done <= posterior.warmup else "sampling"
-        say(f"  {phase} {min(done, posterior.warmup) if phase == 'warm-up' else done - posterior.warmup}/"
-            f"{posterior.warmup if phase == 'warm-up' else posterior.samples}: step size "
-            f"{float(carry[3]):.3g}, acceptance {float(np.mean(s['acceptance_rate'])):.2f}, "
+        if done <= posterior.warmup:
+            where = f"warm-up {done}/{posterior.warmup}"
+        else:
+            where = f"sampling {done - posterior.warmup}/{posterior.samples}"
+        say(f"  {where}: step size {float(adaptation[2]):.3g}, acceptance {float(np.mean(s['acceptance_rate'])):.2f}, "
             f"leapfrog steps {float(np.mean(s['n_steps'])):.1f}/iteration, divergences "
             f"{int(np.sum(s['diverging']))}, {time.perf_counter() - t_start:.0f} s", flush=True)
-    stats = {k: np.concatenate([s[k] for s in stats])[:total] for k in stats[0]}
+    stats = {k: np.concatenate([s[k] for s in stats]) for k in stats[0]}
     wall = time.perf_counter() - t_start
     if posterior.warmup == 0:
         warmup_time = 0.0
-    kept = {k: np.swapaxes(v[posterior.warmup:], 0, 1) for k, v in stats.items()}  # (chains, samples, …)
-    gradients = int(posterior.chains + np.sum(stats["n_steps"]))
-    batches = int(1 + np.sum(np.max(stats["n_steps"], axis=1)))
+    # Every call rebuilds the states (one batched gradient), the padding rows included in the cost.
+    gradients = int(calls * posterior.chains + np.sum(stats["n_steps"]))
+    batches = int(calls + np.sum(np.max(stats["n_steps"], axis=1)))
+    kept = {k: np.swapaxes(v[posterior.warmup:total], 0, 1) for k, v in stats.items()}  # (chains, samples, …)
     cells = tuple(c.cell_id for c in problem.curves)
     idata = _inference_data(problem, kept, cells)
     return PosteriorResult(
         names=problem.free, cells=cells, x=kept["position"], inference_data=idata,
-        summary=_summary(idata, problem.free, cells), step_size=float(carry[3]),
-        inverse_mass_matrix=np.asarray(carry[4]), divergences=int(np.sum(kept["diverging"])),
+        summary=_summary(idata, problem.free, cells), step_size=float(adaptation[2]),
+        inverse_mass_matrix=np.asarray(adaptation[3]), divergences=int(np.sum(kept["diverging"])),
         failures=tally.failures(), gradients=gradients, batches=batches, wall_time=wall,
         warmup_time=warmup_time, max_steps=int(objective.max_steps), posterior=posterior)
 

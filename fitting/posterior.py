@@ -358,6 +358,9 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
         max_steps = result.max_steps
     objective = prepare(problem, max_steps, scale=MultiStart().budget_scale)
     x0, cov = _start(problem, objective, result, posterior, progress)
+    if result is not None and cov is None:
+        say("  the fit's covariance is not finite and positive definite: the chains start with a diagonal "
+            "guess (0.05 in fit units, 1 s in the onsets)", flush=True)
     key_init, key_run = jax.random.split(jax.random.PRNGKey(posterior.seed))
     X0, cov = _initial_points(x0, cov, problem, posterior, key_init)
     n = x0.size

@@ -32,7 +32,7 @@ SCRIPT = textwrap.dedent(
     shifts = [0.0, 0.25, 0.5, 0.75]
     params = jaxspread.broadcast_params(jaxspread.Params(rho_l=300.0), site_shift=shifts)
     out = jaxspread.simulate(params, model, t_save, config)
-    ref = jax.jit(jaxspread.make_simulator(model, config, 3.0))(params, t_save)
+    ref = jax.jit(jaxspread.make_simulator(model, config, 3.0, devices=1))(params, t_save)
     # A batch of 3 is padded to 4 (one member per device) and stripped again.
     three = jaxspread.simulate(jaxspread.stack_params(
         [jaxspread.Params(rho_l=300.0, site_shift=s) for s in shifts[:3]]), model, t_save, config)

@@ -5,8 +5,9 @@ time has residuals exactly linear in the unknowns (the Hermite interpolant repro
 curve, so the onsets enter linearly too): its posterior −½‖r‖² is the Gaussian N(x̂, (JᵀJ)⁻¹),
 which the sampler must recover through the same code path as a real problem. Where that
 simulator reports a failure (status 2, NaN areas) the posterior is the Gaussian truncated
-there: no draw may cross, and the marginal is a truncated normal. The smoke run samples a real
-coarse discrete-model problem and writes the ArviZ outputs.
+there: no draw may cross, and the marginal is a truncated normal. The smoke run (`slow`: the
+real simulator's gradient compiles for minutes) samples a coarse discrete-model problem and
+writes the ArviZ outputs.
 """
 
 import dataclasses
@@ -133,6 +134,7 @@ def test_failed_simulations_truncate_the_posterior_without_nan():
     assert abs(u0.mean() - mean) < 0.15 * sd
 
 
+@pytest.mark.slow  # compiling the batched forward-mode gradient inside NUTS takes minutes on 2 cores
 def test_smoke_run_on_a_coarse_discrete_problem_writes_arviz_outputs(tmp_path):
     import arviz as az
 

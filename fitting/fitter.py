@@ -111,7 +111,8 @@ class Objective:
         return self.problem.simulator(config)
 
     def areas(self, U, grow=True):
-        """Simulated contact areas (m, n_densities, n_grid) of m sets of the free parameters (fit units).
+        """Simulated grids (m, n_series·n_densities, n_grid) of m sets of the free parameters (fit
+        units; rows as in `FitProblem.simulator`).
 
         Several sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
         last batch padded), so one compiled program serves the search and the Jacobians; a single

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
 from .fitter import FitResult, Objective, prepare
+from .intervals import crossing
 from .problem import FiniteDifferences, FitProblem
 from .solvers import LevenbergMarquardt
 
@@ -231,23 +232,21 @@ class Laplace:
 
 def _profile_interval(f, center, scale, level=CHI2_95, points=24, reach=5.0):
     """(lo, hi, open_lo, open_hi) where f(center + s) − f(center) crosses `level`, walking s out to
-    ±reach·scale in `points` steps per side (linear interpolation of √Δ)."""
+    ±reach·scale in `points` steps per side until it does (the ends by `intervals.crossing`); an
+    end that does not cross is the end of the walk, marked open."""
     base = f(center)
-    ends = []
+    values, delta = [center], [0.0]
     for sign in (-1.0, 1.0):
-        prev_s, prev_d = 0.0, 0.0
-        end, open_ = center + sign * reach * scale, True
         for k in range(1, points + 1):
-            s = sign * reach * scale * k / points
-            d = max(f(center + s) - base, 0.0)
-            if d >= level:
-                a, b = math.sqrt(prev_d), math.sqrt(d)
-                frac = (math.sqrt(level) - a) / (b - a) if b > a else 1.0
-                end, open_ = center + prev_s + frac * (s - prev_s), False
+            values.append(center + sign * reach * scale * k / points)
+            delta.append(max(f(values[-1]) - base, 0.0))
+            if delta[-1] >= level:
                 break
-            prev_s, prev_d = s, d
-        ends.append((end, open_))
-    return ends[0][0], ends[1][0], ends[0][1], ends[1][1]
+    order = np.argsort(values)
+    lo, hi = crossing(np.asarray(values)[order], np.asarray(delta)[order], level)
+    open_lo, open_hi = not np.isfinite(lo), not np.isfinite(hi)
+    return (center - reach * scale if open_lo else lo, center + reach * scale if open_hi else hi,
+            open_lo, open_hi)
 
 
 # --- the result ---------------------------------------------------------------------------------

@@ -341,8 +341,8 @@ class FitProblem:
         pad = self.curves.padded()
         out = [(pad.area, pad.mask, self.errors)]
         for name, errors in self.observables.items():
-            values, mask = self.curves.padded_observed(name)
-            out.append((values, mask & pad.mask, errors))
+            values, mask = self.curves.padded_observed(name)  # False past each curve's end too
+            out.append((values, mask, errors))
         return out
 
     def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False):
@@ -380,6 +380,7 @@ class FitProblem:
 
     def data_sigma(self):
         """σ_obs of the observations, in the order of `residuals`' entries where `data_mask`."""
-        sigma = np.concatenate([np.asarray(e.sigma(jnp.asarray(v))) for v, _, e in self._measured()], axis=1)
-        mask = np.concatenate([m for _, m, _ in self._measured()], axis=1)
+        measured = self._measured()
+        sigma = np.concatenate([np.asarray(e.sigma(jnp.asarray(v))) for v, _, e in measured], axis=1)
+        mask = np.concatenate([m for _, m, _ in measured], axis=1)
         return sigma.ravel()[mask.ravel()]

@@ -152,7 +152,11 @@ def test_bond_distance_gradients_match_finite_differences():
     h = 1e-6
     fd = np.stack([(dist(p + h * e) - dist(p - h * e)) / (2 * h) for e in jnp.eye(3)], axis=1)
     assert np.all(np.isfinite(fwd))
-    np.testing.assert_allclose(fwd, rev, rtol=1e-10, atol=1e-14)
+    # Forward and reverse mode add the same terms in a different order: they agree to rounding, a
+    # few hundred ulps of the largest entry after the ~100 operations of the distance (not to a
+    # fraction of each small entry's own size: entries of 1e-7 carry the rounding of entries of 1).
+    ulps = 256 * np.finfo(float).eps * np.max(np.abs(fwd))
+    np.testing.assert_allclose(fwd, rev, rtol=1e-10, atol=ulps)
     np.testing.assert_allclose(fwd, fd, rtol=1e-5, atol=1e-8)
 
 

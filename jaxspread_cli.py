@@ -42,7 +42,20 @@ def build_parser():
     add_fit(subparsers)
     add_simulate(subparsers)
     add_params(subparsers)
+    for command in subparsers.choices.values():
+        add_cache_options(command)
     return parser
+
+
+def add_cache_options(parser):
+    """`--cache-dir` and `--no-cache`: where compiled programs are kept (`jaxspread.cache`)."""
+    from jaxspread.cache import ENV, default_dir
+
+    group = parser.add_argument_group("compilation cache")
+    group.add_argument("--cache-dir", default=None, metavar="DIR",
+                       help=f"keep compiled programs in DIR, so that the next run loads them instead of "
+                       f"compiling (default: ${ENV}, else {default_dir()}; {ENV}=off turns it off)")
+    group.add_argument("--no-cache", action="store_true", help="compile everything anew, keep nothing")
 
 
 def main(argv=None):
@@ -51,7 +64,10 @@ def main(argv=None):
         args = build_parser().parse_args(argv)
         import jax
 
+        from jaxspread import cache
+
         jax.config.update("jax_enable_x64", True)
+        cache.enable(args.cache_dir, args.no_cache)
         return args.handler(args)
     except KeyboardInterrupt:
         print("jaxspread: interrupted", file=sys.stderr, flush=True)

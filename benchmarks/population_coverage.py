@@ -37,7 +37,7 @@ def main():
     from fitting.example import ClosedForm, closed_form_population
     from jaxspread import Params
 
-    fitting.problem.make_simulator = lambda model, config: ClosedForm  # the stand-in (module docstring)
+    fitting.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (module docstring)
     replicates = 2 if args.quick else args.replicates
     truth = {"s0": 0.8, "sigma_prot_max": 3529.0, "spread": args.spread}
     rows = []

@@ -135,7 +135,7 @@ class ClosedForm:
     """A stand-in for `jaxspread.make_simulator(model, config)` with a closed form, to check the
     statistics of the fitting layer where simulations would take hours (tests, benchmarks):
     A(t) = 150 µm² · (s0/0.8 µm) · ρ/(ρ + 300 µm⁻²) · (1 − exp(−t σ_prot,max/(3529 Pa · 15 s))).
-    Use it as `monkeypatch.setattr(fitting.problem, "make_simulator", lambda model, config: ClosedForm)`.
+    Use it as `monkeypatch.setattr(fitting.problem, "make_simulator", lambda model, config, **options: ClosedForm)`.
     """
 
     def __init__(self, params, t):

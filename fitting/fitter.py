@@ -54,7 +54,8 @@ class Objective:
         self.max_step = np.concatenate([np.full(problem.n_free, 0.3), np.full(problem.n_curves, 10.0)])
         self.dof = problem.n_data - problem.n_free - problem.n_curves
         self.batch = problem.n_free + 1
-        self._programs, self._shapes = {}, set()
+        self._programs, self._compiled = {}, {}
+        self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)
         t_grid, p = self.t_grid, problem.n_free
 
         def chain(x, a, da):
@@ -72,43 +73,48 @@ class Objective:
         self._residuals = jax.jit(lambda x, a: problem.residuals(x, a, t_grid))
         self._chain = jax.jit(chain)
 
-    def program(self, name, build, grow=True):
+    def program(self, name, build, grow=True, reverse=False):
         """`build(areas)` jit-compiled at the current budget, as a budget-managed callable.
 
-        `areas(U, …)` is the traced simulator `FitProblem.simulator` on this grid; the built
-        function returns (out, (status, steps)); calling the result returns `out`, rerun with a
-        doubled budget (and rebuilt) while a run exhausts it; with `grow=False` it returns
-        (out, status, steps) as they are.
+        `areas(U, …)` is the traced simulator `FitProblem.simulator` on this grid (a
+        `lax.while_loop` that ends with the runs, or with `reverse` the `lax.scan` of the whole
+        budget that `jax.grad` needs); the built function returns (out, (status, steps)); calling
+        the result returns `out`, rerun with a doubled budget (and rebuilt) while a run exhausts
+        it; with `grow=False` it returns (out, status, steps) as they are. Each argument shape is
+        compiled once, ahead of its first call (`compile_seconds`, then `run_seconds`).
         """
         def call(*args):
             while True:
                 key = (name, self.max_steps)
                 if key not in self._programs:
-                    raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+                    config = dataclasses.replace(self.problem.config, max_steps=self.max_steps)
+                    raw = self._simulator(config, reverse=reverse)
                     self._programs[key] = build(lambda U: raw(U, self.t_grid))
-                shape = (name,) + tuple(np.shape(a) for a in args)
+                shape = key + tuple(np.shape(a) for a in args)
+                if shape not in self._compiled:
+                    t = time.perf_counter()
+                    self._compiled[shape] = self._programs[key].lower(*args).compile()
+                    seconds = time.perf_counter() - t
+                    self.compile_seconds += seconds
+                    print(f"  ({_describe(name, args)}: compiled in {seconds:.0f} s)", flush=True)
                 t = time.perf_counter()
-                out, (status, steps) = self._programs[key](*args)
-                if shape not in self._shapes:
-                    jax.block_until_ready(out)
-                    self._shapes.add(shape)
-                    print(f"  ({_describe(name, args)}: compiled and ran in {time.perf_counter() - t:.0f} s)",
-                          flush=True)
-                status = np.asarray(status)
+                out, (status, steps) = self._compiled[shape](*args)
+                status = np.asarray(status)  # waits for the run
+                self.run_seconds += time.perf_counter() - t
                 if not grow:
                     return out, status, np.asarray(steps)
                 if not np.any(status == Status.MAX_STEPS):
                     self.status, self.steps = status, np.asarray(steps)
                     return out
                 self.max_steps = 2 * self.max_steps
-                self._programs, self._shapes = {}, set()
+                self._programs, self._compiled = {}, {}
                 print(f"  step budget exhausted: max_steps raised to {self.max_steps} (recompiling)", flush=True)
 
         return call
 
-    def _simulator(self, config):
+    def _simulator(self, config, reverse=False):
         """The traced simulator behind `program` (`FitProblem.simulator`)."""
-        return self.problem.simulator(config)
+        return self.problem.simulator(config, reverse=reverse)
 
     def areas(self, U, grow=True):
         """Simulated grids (m, n_series·n_densities, n_grid) of m sets of the free parameters (fit
@@ -181,7 +187,7 @@ class Objective:
         def build(areas):
             return jax.jit(lambda x_: _value_and_grad_aux(self._cost_program(areas), x_))
 
-        return self.program("gradient", build)(jnp.asarray(x, float))
+        return self.program("gradient", build, reverse=True)(jnp.asarray(x, float))
 
     def covariance_jacobian(self, x):
         """Residuals and the Jacobian used for the covariance (the strategy's wider difference)."""
@@ -193,7 +199,7 @@ class Objective:
 
     def traceable_cost(self):
         """A pure x -> ½‖r‖² at the current step budget (for line searches that trace it)."""
-        raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps))
+        raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps), reverse=True)
         cost = self._cost_program(lambda U: raw(U, self.t_grid))
         return jax.jit(lambda x: cost(x)[0])
 
@@ -244,6 +250,11 @@ class FitResult:
       {"values", "delta_chi2"}}; `std_error_flags`: the names whose Gauss–Newton interval
       (±1.96 standard errors) differs from the profile interval by more than 2× in width.
     - `x`, `covariance_x`: the optimum and its Gauss–Newton covariance in fit units (onsets included).
+    - `compile_seconds`, `run_seconds`: of `wall_time`, the seconds spent compiling the
+      simulator's programs and running them (`Objective.program`); the rest is the solvers,
+      the onset searches and their small programs.
+    - `model_time`, `model_curves`: the simulated save grid (s of model time) and the fitted
+      observables on it at the optimum (rows as in `FitProblem.simulator`), for plots.
     """
 
     names: tuple
@@ -277,6 +288,10 @@ class FitResult:
     profiles: dict = dataclasses.field(default_factory=dict, repr=False)
     std_error_flags: tuple = ()
     covariance_x: np.ndarray | None = dataclasses.field(default=None, repr=False)
+    compile_seconds: float = 0.0
+    run_seconds: float = 0.0
+    model_time: np.ndarray | None = dataclasses.field(default=None, repr=False)
+    model_curves: np.ndarray | None = dataclasses.field(default=None, repr=False)
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
@@ -301,6 +316,9 @@ class FitResult:
             "max_steps": self.max_steps, "optima": self.optima, "starts": self.starts,
             "profiles": self.profiles, "x": np.asarray(self.x).tolist(),
             "covariance_x": None if self.covariance_x is None else np.asarray(self.covariance_x).tolist(),
+            "compile_s": self.compile_seconds, "run_s": self.run_seconds,
+            "model_time_s": None if self.model_time is None else np.asarray(self.model_time).tolist(),
+            "model_curves": None if self.model_curves is None else np.asarray(self.model_curves).tolist(),
         }
 
     def save(self, path):
@@ -331,6 +349,9 @@ def load_result(path) -> FitResult:
         {k: tuple(v) for k, v in d.get("intervals_open", {}).items()}, d.get("combinations", {}),
         d.get("profiles", {}), tuple(d.get("std_error_flags", ())),
         None if d.get("covariance_x") is None else np.asarray(d["covariance_x"]),
+        float(d.get("compile_s", 0.0)), float(d.get("run_s", 0.0)),
+        None if d.get("model_time_s") is None else np.asarray(d["model_time_s"]),
+        None if d.get("model_curves") is None else np.asarray(d["model_curves"]),
     )
 
 
@@ -414,15 +435,18 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     info = {"history": best["history"], "iterations": best["iterations"], "outcome": best["outcome"],
             "converged": best["outcome"] == "converged", "message": best["message"]}
     info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
+    curves = np.asarray(objective.areas(x[None, :problem.n_free])[0])
     result = dataclasses.replace(
         _result(problem, x, info, type(solver).__name__, objective.max_steps, 0.0),
+        model_time=np.asarray(objective.t_grid), model_curves=curves,
         starts=[{"values": problem.values(jnp.asarray(xi)), "loss": _json_float(li)}
                 for xi, li in zip(screening.x, screening.loss)],
         optima=[{"start": o["start"], "values": problem.values(jnp.asarray(o["x"])), "loss": o["loss"],
                  "outcome": o["outcome"], "iterations": o["iterations"]} for o in polished])
     if intervals is not None:
         result = intervals.attach(problem, result, objective, search_box(problem, search.spread), progress)
-    return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0))
+    return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0),
+                               compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds)
 
 
 def _distinct_best(screening, k):

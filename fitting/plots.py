@@ -13,14 +13,18 @@ __all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_profiles", "plo
 
 
 def fitted_curves(problem, result):
-    """Model time grid (s) and the fitted contact area (µm²) per density, shape (n_d, n_t)."""
+    """Model time grid (s) and the fitted contact area (µm²) per density, shape (n_d, n_t): the
+    fit's own curves (`FitResult.model_curves`), or simulated anew for a result without them."""
     import jax
     import jax.numpy as jnp
+
+    if result.model_curves is not None:
+        return np.asarray(result.model_time), np.asarray(result.model_curves)[:len(problem.densities)]
 
     onsets = np.asarray([result.onsets[c.cell_id] for c in problem.curves])
     t = jnp.asarray(problem.grid(onsets))
     config = dataclasses.replace(problem.config, max_steps=int(result.max_steps))
-    areas = jax.jit(problem.simulator(config))
+    areas = jax.jit(problem.simulator(config, reverse=False))
     a, _ = areas(jnp.asarray(result.x)[None, :problem.n_free], t)
     return np.asarray(t), np.asarray(a[0][:len(problem.densities)])  # the contact-area rows
 

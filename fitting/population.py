@@ -117,8 +117,8 @@ class PopulationObjective(Objective):
         self._pnls = jax.jit(residuals)
         self._pnls_chain = jax.jit(chain)
 
-    def _simulator(self, config):
-        return self.problem.simulator(config, per_curve=True)
+    def _simulator(self, config, reverse=False):
+        return self.problem.simulator(config, per_curve=True, reverse=reverse)
 
     def split(self, z):
         """(u, η (n_cells, q), onsets) of the packed unknowns."""

@@ -306,7 +306,7 @@ class FitProblem:
 
     # --- model and residuals ------------------------------------------------------------
 
-    def simulator(self, config, per_curve=False):
+    def simulator(self, config, per_curve=False, reverse=True):
         """U, t_grid -> (A [m, n_series·n_rows, n_grid], (status, steps) [m·n_rows·shifts]).
 
         `U` holds m sets of the free physical parameters in fit units, shape (m, n_free), each
@@ -314,9 +314,11 @@ class FitProblem:
         n_free), one set per curve, each run at its curve's density (n_rows = n_curves). All
         runs are one flat batch of `make_simulator` (a flat batch: nesting one `vmap` in
         another ran 2.3× slower), the site shifts averaged. The rows of A are observable-major:
-        row o·n_rows + k is observable o of `series` (contact area first) at row k.
+        row o·n_rows + k is observable o of `series` (contact area first) at row k. `reverse`:
+        the simulator that reverse mode can differentiate (`make_simulator`); False: the one
+        that stops when the runs end (evaluation and forward mode only, faster).
         """
-        run = make_simulator(self.model, config)
+        run = make_simulator(self.model, config, reverse=reverse)
         rows = [c.density for c in self.curves] if per_curve else self.densities
         n_d, k, names = len(rows), self.shifts, [name for name, _ in self.series]
         rho = jnp.repeat(jnp.asarray(rows, dtype=float), k)

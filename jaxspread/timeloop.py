@@ -406,6 +406,36 @@ class Stepper:
         return jax.lax.while_loop(lambda s_: self.active(s_, params, t_end, phase),
                                   lambda s_: self.advance(s_, params, t_end)[0], state)
 
+    def sweep(self, state, first, params, t_save, max_steps):
+        """The steps from `state` while the run goes on, at most until `state.steps` = `max_steps`
+        (`lax.while_loop`), each save time filled in as a step passes it.
+
+        Returns (final state, values at `t_save`, reached, largest volume correction), the values
+        interpolated between the two steps around each save time as `interpolate` does. It stops
+        when the run ends, where a `scan` pays its whole budget (under `vmap`: when every member
+        has ended), and keeps no per-step records. Forward mode (`jax.jvp`, `jax.jacfwd`) goes
+        through it; reverse mode cannot (use `scan`).
+        """
+        t_end = t_save[-1]
+        values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), first), t_save)
+        carry = (state, first, values, t_save <= state.t, jnp.zeros(()))
+
+        def go_on(carry):
+            return self.active(carry[0], params, t_end) & (carry[0].steps < max_steps)
+
+        def step(carry):
+            state, last, values, reached, correction = carry
+            state, record = self.advance(state, params, t_end)
+            now_values, now = interpolate(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), last, record),
+                                          t_save)
+            new = now & ~reached
+            values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
+                      for k, v in values.items()}
+            return state, record, values, reached | now, jnp.maximum(correction, record["correction"])
+
+        final, _, values, reached, correction = jax.lax.while_loop(go_on, step, carry)
+        return final, values, reached, correction
+
     def trajectory(self, params, picked, reached, final, correction, t_save):
         """The `Trajectory` from the records interpolated at the save times (`interpolate`)."""
         status = jnp.where((final.status == Status.OK) & ~reached[-1], Status.MAX_STEPS, final.status)
@@ -433,11 +463,16 @@ def over_batch(fn, params, *rest_axes):
     return jax.vmap(fn, in_axes=(axes, *rest_axes))
 
 
-def make_simulator(model, config=Config(), t_end=None, *, devices=None):
+def make_simulator(model, config=Config(), t_end=None, *, devices=None, reverse=True):
     """A pure function `run(params, t_save) -> Trajectory` (jit/vmap/grad-able, not validated).
 
-    The run is one `lax.scan` of `config.budget(t_end)` steps (default t_end: 600 s); a run that
-    needs more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). For a model
+    The run takes at most `config.budget(t_end)` steps (default t_end: 600 s); a run that needs
+    more reports `Status.MAX_STEPS` (rerun with a larger `config.max_steps`). With `reverse`
+    (default) it is one `lax.scan` of the whole budget, which reverse mode (`jax.grad`) can
+    differentiate; with `reverse=False` a `lax.while_loop` that stops when the run ends
+    (`Stepper.sweep`): the same trajectory for the steps the run needs instead of its budget
+    (under `vmap`: the steps of its slowest member), for evaluation and forward mode
+    (`jax.jvp`, `jax.jacfwd`) only. For a model
     with `passes` = 2 it is preceded by a first pass that finds Eq 11's A_c,trans (`first_pass`):
     a `lax.while_loop` (`Stepper.loop`) on the parameters without their gradients, which ends
     once the latch has closed (under `vmap`: once it has for every member, or the member
@@ -471,6 +506,9 @@ def make_simulator(model, config=Config(), t_end=None, *, devices=None):
             latched = stepper.loop(stepper.start(guess)[0], guess, jnp.asarray(horizon, dtype=float), phase)
             params = params.replace(A_trans_ref=latched.area_trans)
         state, first = stepper.start(params)
+        if not reverse:
+            final, picked, reached, correction = stepper.sweep(state, first, params, t_save, max_steps)
+            return stepper.trajectory(params, picked, reached, final, correction, t_save)
         final, ys = stepper.scan(state, params, t_save[-1], max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         picked, reached = interpolate(ys, t_save)

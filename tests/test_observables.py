@@ -91,7 +91,7 @@ def test_simulator_rows_are_the_trajectory_quantities(monkeypatch):
             self.cell_height = params.t0[:, None] + 0.0 * t
             self.status, self.steps = jnp.zeros(params.s0.shape, int), jnp.ones(params.s0.shape, int)
 
-    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config: Fake)
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: Fake)
     problem = FitProblem(_curves_with_observables(), "discrete", ("s0", "t0"), shifts=2)
     t = jnp.arange(0.0, 9.0, 4.0)
     U = jnp.log(jnp.asarray([[[0.7, 50.0], [0.9, 60.0]]]))  # one set per curve: a at 300, b at 3000 µm⁻²

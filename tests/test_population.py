@@ -43,7 +43,7 @@ def test_laplace_objective_is_the_exact_marginal_likelihood_of_a_linear_mixed_mo
 
 
 def test_population_median_spread_and_cells_are_recovered(monkeypatch, tmp_path):
-    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config: ClosedForm)
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
     curves, truth = closed_form_population(seed=0)
     problem = FitProblem(curves, "protrusive", ("s0", "sigma_prot_max"),
                          start=problem_module.Params(s0=0.6, sigma_prot_max=3000.0), dt=1.0)

@@ -3,13 +3,17 @@
 The console script's dispatcher (`jaxspread_cli`) registers these next to `fitting.cli`'s `fit`
 and `demo`; this module never imports `fitting`.
 
-`jaxspread simulate --model M --out DIR [--set name=value ...] [--density RHO] [--shifts K]`
-runs `jaxspread.simulate` once (K lateral shifts of the discrete rings, site_shift = k/K, are one
-batch) and writes `trajectory.csv` (time_s, contact_area_um2, cell_area_um2, tension_mN_per_m,
-protrusion_Pa, contact_radius_um, volume_um3, plus bound_sites for the discrete models and
-contact_area_um2_shift<k> with shifts; means over shifts), `shapes.npz` (t, r, z; pole first),
-`summary.json`, `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif`: the save
-times a run reached, also when it failed or was interrupted.
+`jaxspread simulate --model M --out DIR [--set name=value ...] [--density RHO] [--shifts K]
+[--no-gif]` runs `jaxspread.simulate` once (K lateral shifts of the discrete rings,
+site_shift = k/K, are one batch) and writes `trajectory.csv` (time_s, contact_area_um2,
+cell_area_um2, tension_mN_per_m, protrusion_Pa, contact_radius_um, volume_um3, plus bound_sites
+for the discrete models and contact_area_um2_shift<k> with shifts; means over shifts),
+`shapes.npz` (t, r, z; pole first), `summary.json` (with the seconds spent compiling, running and
+writing), `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif` (not with
+--no-gif): the save times a run reached, also when it failed or was interrupted.
+
+Neither this module nor `jaxspread.plotting` imports matplotlib at module level: only the
+plotting functions do, when they run.
 
 Exit status (every command): 0 done, 1 the run failed (what it computed is written), 2 bad input
 (one line on stderr naming the option), 130 interrupted by Ctrl-C (what was computed is kept).
@@ -230,11 +234,11 @@ def last_state(columns):
     return float(data["time_s"][known[-1]]), float(data["contact_area_um2"][known[-1]])
 
 
-def write_outputs(out, traj, t_save, cols, shifts, title):
+def write_outputs(out, traj, t_save, cols, shifts, title, gif=True):
     """Write the trajectory's files into `out`; returns their names (plots need ≥ 2 saves).
 
     `cols` are its `trajectory_columns`. With shifts, the shapes are those of the first shift
-    (all are in shapes.npz as r_shifts, z_shifts).
+    (all are in shapes.npz as r_shifts, z_shifts). `gif` False leaves out spreading.gif.
     """
     n = len(cols[0][1])
     output.write_csv(out / "trajectory.csv", cols)
@@ -256,10 +260,59 @@ def write_outputs(out, traj, t_save, cols, shifts, title):
         plotting.plot_tension_protrusion(out / "tension_protrusion.png", t,
                                          data["tension_mN_per_m"], data["protrusion_Pa"], title)
         plotting.plot_shapes(out / "shapes.png", t[drawn], r[:n][drawn], z[:n][drawn], title)
-        plotting.write_gif(out / "spreading.gif", t[drawn], r[:n][drawn], z[:n][drawn],
-                           area[:n][drawn], title)
-        files += ["area.png", "tension_protrusion.png", "shapes.png", "spreading.gif"]
+        files += ["area.png", "tension_protrusion.png", "shapes.png"]
+        if gif:
+            plotting.write_gif(out / "spreading.gif", t[drawn], r[:n][drawn], z[:n][drawn],
+                               area[:n][drawn], title)
+            files.append("spreading.gif")
     return files
+
+
+COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                  "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                  "/jax/core/compile/backend_compile_duration")
+
+
+def union_length(spans):
+    """The total length of the union of the intervals `spans`, (start, end) pairs."""
+    total, reach = 0.0, -math.inf
+    for start, end in sorted(spans):
+        if end > reach:
+            total += end - max(start, reach)
+            reach = end
+    return total
+
+
+class CompileClock:
+    """A context manager: `seconds`, the wall time JAX spent compiling within the block.
+
+    Compiling is what JAX reports (`jax.monitoring` time spans, `COMPILE_EVENTS`) as tracing a
+    jitted function, lowering it to MLIR and compiling it with XLA (or loading it from the
+    persistent compilation cache), on each first call; the clock takes the union of those
+    spans, so that a trace within a trace counts once.
+    """
+
+    def __init__(self):
+        self.spans = []
+
+    def _record(self, event, start, end, **_):
+        if event in COMPILE_EVENTS:
+            self.spans.append((start, end))
+
+    def __enter__(self):
+        import jax.monitoring
+
+        jax.monitoring.register_event_time_span_listener(self._record)
+        return self
+
+    def __exit__(self, *exc):
+        import jax.monitoring
+
+        jax.monitoring.unregister_event_time_span_listener(self._record)
+
+    @property
+    def seconds(self):
+        return union_length(self.spans)
 
 
 def _run(params, model, t_save, config):
@@ -294,7 +347,8 @@ def _cmd_simulate(args):
           f"{what}, {config.n_free} + {config.n_disk} elements; compiling…", flush=True)
     t0 = time.perf_counter()
     try:
-        traj, interrupted = _run(params, model, t_save, config)
+        with CompileClock() as clock:
+            traj, interrupted = _run(params, model, t_save, config)
     except ValueError as e:  # the library's checks of the run as a whole (size, memory)
         output.remove_if_empty(created)
         return error("simulate", e)
@@ -308,7 +362,9 @@ def _cmd_simulate(args):
     wall = time.perf_counter() - t0
     title = f"{model.name}, ρ_l = {float(np.max(params.rho_l)):g} µm⁻²" if model.uses_density else model.name
     cols = trajectory_columns(traj, t_save, model)
-    files = write_outputs(out, traj, t_save, cols, shifts, title)
+    t1 = time.perf_counter()
+    files = write_outputs(out, traj, t_save, cols, shifts, title, gif=not args.no_gif)
+    writing = time.perf_counter() - t1
     t_last, area_last = last_state(cols)
     status = Status(int(np.max(traj.status)))
     steps = np.asarray(traj.steps)
@@ -324,7 +380,13 @@ def _cmd_simulate(args):
         "steps": steps.tolist(),
         "last_time_s": t_last,
         "last_contact_area_um2": area_last,
+        # Seconds: wall_s is simulate's call, compile_s of it JAX's compiling (`CompileClock`),
+        # run_s the rest (the steps and the host's work between chunks of them); output_s is
+        # writing the files above, summary.json itself left out.
         "wall_s": wall,
+        "compile_s": clock.seconds,
+        "run_s": wall - clock.seconds,
+        "output_s": writing,
         "files": files + ["summary.json"],
     }
     output.write_json(out / "summary.json", summary)
@@ -333,7 +395,8 @@ def _cmd_simulate(args):
     if interrupted:
         return error("simulate", f"{reached}; {wrote}", EXIT_INTERRUPTED, kind="interrupted")
     steps_text = f"{int(steps.min())}" if steps.size == 1 else f"{int(steps.min())}–{int(steps.max())}"
-    print(f"done: {steps_text} steps in {wall:.1f} s; {reached}", flush=True)
+    print(f"done: {steps_text} steps in {wall:.1f} s ({clock.seconds:.1f} s of it compiling); "
+          f"{reached}", flush=True)
     print(wrote, flush=True)
     if status != Status.OK:
         return error("simulate", f"the run stopped early: {failure(traj, args.t_end, args.max_steps)}; "
@@ -366,8 +429,8 @@ def add_simulate(subparsers):
         help="simulate one model version; write trajectory.csv, shapes.npz, PNGs and a GIF",
         description="Simulate the spreading of one cell (units: µm, s, Pa, mN/m, µm⁻²) and write "
         "DIR/trajectory.csv, shapes.npz, summary.json, area.png, tension_protrusion.png, "
-        "shapes.png and spreading.gif. Exit status 1 if the run stopped early and 130 if "
-        "interrupted (what was computed is written in both cases), 2 for bad options.",
+        "shapes.png and spreading.gif (not with --no-gif). Exit status 1 if the run stopped early "
+        "and 130 if interrupted (what was computed is written in both cases), 2 for bad options.",
     )
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
     add_model_options(p)
@@ -391,4 +454,6 @@ def add_simulate(subparsers):
                    help="contact-disk elements (default: half of --n-free, at least 4)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output directory (created if needed)")
+    p.add_argument("--no-gif", action="store_true",
+                   help="do not write spreading.gif (for batch runs; every other file is the same)")
     p.set_defaults(handler=_cmd_simulate)

@@ -76,12 +76,14 @@ def plot_tension_protrusion(path, t, tension, protrusion, title):
 
 
 def _shape_axes(ax, xlim, ylim):
-    ax.axhline(0.0, color="k", lw=1.5)
+    """Equal-aspect axes r, z (µm) within `xlim`, `ylim` and the substrate z = 0 (returned)."""
+    substrate = ax.axhline(0.0, color="k", lw=1.5)
     ax.set_aspect("equal")
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_xlabel("r (µm)")
     ax.set_ylabel("z (µm)")
+    return substrate
 
 
 def plot_shapes(path, t, r, z, title):
@@ -96,30 +98,161 @@ def plot_shapes(path, t, r, z, title):
     fig.savefig(path, dpi=110)
 
 
-def write_gif(path, t, r, z, area, title, frames=GIF_FRAMES):
-    """An animation of the outline with time and contact area, at most `frames` frames
-    (`matplotlib.animation.PillowWriter`; Pillow is a matplotlib dependency)."""
-    from matplotlib.animation import PillowWriter
+GIF_DPI = 80
+GIF_HEIGHT = 2.6  # inches of axes height; the width follows the data's aspect
+GIF_FONTSIZE = 9
+GIF_LINE = ("t = ", " s   contact area ", " µm²")  # the label's second line, around 2 numbers
+BLANKS = str.maketrans("0123456789.", "\u2007" * 10 + "\u2008")  # figure and punctuation spaces
+
+
+def _gif_figure(r, z):
+    """The GIF's figure, on an Agg canvas, with axes sized to the (equal-aspect) box of every
+    outline of `r`, `z`. **Returns:** `(canvas, outline, substrate)`, the two lines animated
+    (left out of the static background; the outline empty)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    shown = snapshot_indices(len(t), min(frames, len(t)))
     xlim, ylim = shape_limits(r, z)
-    # Figure sized to the (equal-aspect) data box: 2.6 inches of axes height.
-    aspect = (xlim[1] - xlim[0]) / (ylim[1] - ylim[0])
-    width = min(max(2.6 * aspect, 2.6), 9.0)
-    fig = Figure(figsize=(width + 0.9, 2.6 + 0.9))
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.7 / (width + 0.9), 0.55 / 3.5, width / (width + 0.9), 2.6 / 3.5))
-    (line,) = ax.plot([], [], "C0-", lw=2)
-    _shape_axes(ax, xlim, ylim)
-    label = fig.suptitle("", fontsize=9)
-    writer = PillowWriter(fps=max(4, min(15, len(shown) // 6)))
-    with writer.saving(fig, str(path), dpi=80):
-        for i in shown:
+    width = min(max(GIF_HEIGHT * (xlim[1] - xlim[0]) / (ylim[1] - ylim[0]), GIF_HEIGHT), 9.0)
+    size = (width + 0.9, GIF_HEIGHT + 0.9)
+    fig = Figure(figsize=size, dpi=GIF_DPI)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.7 / size[0], 0.55 / size[1], width / size[0], GIF_HEIGHT / size[1]))
+    (line,) = ax.plot([], [], "C0-", lw=2, animated=True)
+    substrate = _shape_axes(ax, xlim, ylim)
+    substrate.set_animated(True)
+    return canvas, line, substrate
+
+
+def _gif_label(canvas, title, numbers):
+    """The label above the axes: `title` over `t = T s   contact area A µm²` (`GIF_LINE`),
+    centred, their baselines 0.9 and 2.1 font sizes below 98 % of the figure's height.
+
+    `numbers` holds each frame's (T, A) as strings. The static text (the title, and the second
+    line with a blank slot per number as wide as its widest value: digits are of one width) is
+    part of the background. **Returns:** one animated, empty text per number, right-aligned at
+    the end of its slot on the second line's baseline.
+    """
+    from matplotlib.transforms import offset_copy
+
+    fig = canvas.figure
+
+    def text(content, dx=0.0, lines=0.9, **options):  # at (0.5, 0.98), dx pixels right, `lines` down
+        place = offset_copy(fig.transFigure, fig, x=dx * 72 / fig.dpi, y=-lines * GIF_FONTSIZE,
+                            units="points")
+        return fig.text(0.5, 0.98, content, fontsize=GIF_FONTSIZE, va="baseline", transform=place,
+                        **options)
+
+    slots = [max(column, key=len).translate(BLANKS) for column in zip(*numbers)]
+    pieces = [piece for pair in zip(GIF_LINE, [*slots, ""]) for piece in pair]
+    text(title, ha="center")
+    line = text("".join(pieces), lines=2.1, ha="center")
+    renderer = canvas.get_renderer()
+
+    def width(content):
+        return renderer.get_text_width_height_descent(content, line.get_fontproperties(), False)[0]
+
+    start = -width("".join(pieces)) / 2
+    ends = [start + width("".join(pieces[:2 * k + 2])) for k in range(len(slots))]
+    return [text("", end, lines=2.1, ha="right", animated=True) for end in ends]
+
+
+def _pixels(rgba):
+    """The pixels of an RGBA buffer (Agg's `buffer_rgba`, an (n, 4) uint8 array) as uint32."""
+    return np.frombuffer(memoryview(rgba).cast("B"), np.uint32)
+
+
+class _Palette:
+    """The GIF's one palette: the colours of its first frame (Pillow's adaptive palette: exact
+    for a frame of up to 256 colours). Sharing it keeps the file small and quick to write."""
+
+    def __init__(self, canvas):
+        from PIL import Image
+
+        first = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
+        first = first.convert("RGB").convert("P", palette=Image.Palette.ADAPTIVE)
+        self.colors = np.asarray(first.getpalette(), np.uint8).reshape(-1, 3)
+        keys = _pixels(np.column_stack([self.colors, np.full(len(self.colors), 255, np.uint8)]))
+        order = np.argsort(keys)
+        self.keys, self.values = keys[order], order.astype(np.uint8)  # every colour seen, sorted
+
+    def indices(self, pixels):
+        """Palette indices (uint8) of `pixels` (`_pixels`): exact where a colour is in the palette,
+        else the nearest one (Pillow's own mapping is coarser: it turns white into 252 grey)."""
+        position = np.searchsorted(self.keys, pixels).clip(max=len(self.keys) - 1)
+        missed = self.keys[position] != pixels
+        if missed.any():
+            self._add(np.unique(pixels[missed]))
+            return self.indices(pixels)
+        return self.values[position]
+
+    def _add(self, keys):
+        """Remember the nearest palette colour of the new colours `keys` (`_pixels`)."""
+        rgb = keys.view(np.uint8).reshape(-1, 4)[:, :3].astype(int)
+        nearest = np.argmin(((rgb[:, None] - self.colors[None].astype(int)) ** 2).sum(-1), axis=1)
+        keys = np.concatenate([self.keys, keys])
+        values = np.concatenate([self.values, nearest.astype(np.uint8)])
+        order = np.argsort(keys)
+        self.keys, self.values = keys[order], values[order]
+
+    def image(self, indices, size):
+        """A Pillow palette image of `size` (width, height) from its `indices`."""
+        from PIL import Image
+
+        image = Image.frombytes("P", size, indices.tobytes())
+        image.putpalette(self.colors.tobytes())
+        return image
+
+
+def _blit(canvas, frames):
+    """Palette images (one `_Palette`) of the frames of an animation on `canvas`.
+
+    `frames` yields per frame the animated artists, updated, to draw over the static background
+    (the figure drawn once without them); only the pixels that differ from the background are
+    mapped to the palette.
+    """
+    canvas.draw()
+    background = canvas.copy_from_bbox(canvas.figure.bbox)
+    static = _pixels(canvas.buffer_rgba()).copy()
+    palette, indexed = None, []
+    for artists in frames:
+        canvas.restore_region(background)
+        for artist in artists:
+            canvas.figure.draw_artist(artist)
+        if palette is None:
+            palette = _Palette(canvas)
+            base = palette.indices(static)
+        pixels = _pixels(canvas.buffer_rgba())
+        changed = pixels != static
+        index = base.copy()
+        index[changed] = palette.indices(pixels[changed])
+        indexed.append(index)
+    return [palette.image(index, canvas.get_width_height()) for index in indexed]
+
+
+def write_gif(path, t, r, z, area, title, frames=GIF_FRAMES):
+    """A looping animation of the outline, labelled with `title`, the time and the contact area:
+    at most `frames` frames, evenly spread from the first save to the last (`snapshot_indices`).
+
+    One figure: per frame only the outline, the substrate over it and the two numbers are drawn
+    again (`_blit`). Pillow writes the file (it is a matplotlib dependency).
+    """
+    shown = snapshot_indices(len(t), min(frames, len(t)))
+    numbers = [(f"{t[i]:.1f}", f"{area[i]:.1f}") for i in shown]
+    canvas, line, substrate = _gif_figure(r, z)
+    values = _gif_label(canvas, title, numbers)
+
+    def animated():
+        for i, texts in zip(shown, numbers):
             line.set_data(*outline(r[i], z[i]))
-            label.set_text(f"{title}\nt = {t[i]:6.1f} s   contact area {area[i]:6.1f} µm²")
-            writer.grab_frame()
+            for artist, text in zip(values, texts):
+                artist.set_text(text)
+            yield line, substrate, *values
+
+    images = _blit(canvas, animated())
+    fps = max(4, min(15, len(shown) // 6))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(1000 / fps), loop=0)
 
 
 def binned_mean(x, y, width):

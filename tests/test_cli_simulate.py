@@ -1,4 +1,5 @@
-"""`jaxspread simulate`: files, CSV columns and units, shifts, and its robustness as a command.
+"""`jaxspread simulate`: files, CSV columns and units, shifts, the GIF and --no-gif, the seconds in
+summary.json, and its robustness as a command.
 
 Runs go through the console script in a subprocess, at 8 + 4 elements, with the session's
 persistent compilation cache (conftest), so the runs of one configuration (the protrusive run,
@@ -16,11 +17,14 @@ import sys
 import time
 import types
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
+from PIL import Image
 
-from jaxspread import Status
-from jaxspread.cli import failure
+from jaxspread import Status, plotting
+from jaxspread.cli import CompileClock, failure, union_length
 from jaxspread_cli import main
 
 TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]
@@ -80,6 +84,63 @@ def test_simulate_writes_its_files(protrusive_run):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == Status.OK and summary["last_time_s"] == pytest.approx(5.0)
     assert f"contact area {summary['last_contact_area_um2']:.2f} µm² at t = 5 s" in proc.stdout
+    assert sorted(summary["files"]) == sorted(FILES)
+
+
+def test_summary_splits_the_seconds(protrusive_run):
+    _, out = protrusive_run
+    summary = json.loads((out / "summary.json").read_text())
+    # Compiling includes tracing, so it takes time even when XLA's part comes from the cache.
+    assert 0 < summary["compile_s"] < summary["wall_s"]
+    assert summary["run_s"] > 0 and summary["output_s"] > 0
+    assert summary["compile_s"] + summary["run_s"] == pytest.approx(summary["wall_s"])
+
+
+def test_gif_has_a_frame_per_save_up_to_the_limit(protrusive_run):
+    _, out = protrusive_run
+    _, data = _read_csv(out / "trajectory.csv")
+    with Image.open(out / "spreading.gif") as gif:
+        assert gif.n_frames == min(plotting.GIF_FRAMES, len(data["time_s"]))
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"))
+    assert first.shape == last.shape and np.any(first != last)  # the cell spreads
+    assert np.all(first[0, 0] == 255)  # a white background, not the palette's nearest grey
+
+
+def _spreading_caps(n, nodes=33):
+    """n outlines (pole first) of spherical caps, flattening: contact angle 0.9π down to 0.4π."""
+    angle = np.linspace(np.pi * 0.9, np.pi * 0.4, n)[:, None]  # contact angle
+    radius = (4 / ((1 - np.cos(angle)) ** 2 * (2 + np.cos(angle)))) ** (1 / 3)
+    theta = np.linspace(0, 1, nodes)[None] * angle
+    return radius * np.sin(theta), radius * (np.cos(theta) - np.cos(angle))
+
+
+@pytest.mark.parametrize("n, frames", [(7, plotting.GIF_FRAMES), (30, 12),
+                                       (plotting.GIF_FRAMES + 21, plotting.GIF_FRAMES)])
+def test_write_gif_frames(n, frames, tmp_path):
+    r, z = _spreading_caps(n)
+    t = np.linspace(0.0, 50.0, n)
+    plotting.write_gif(tmp_path / "a.gif", t, r, z, np.pi * r[:, -1] ** 2, "caps", frames=frames)
+    with Image.open(tmp_path / "a.gif") as gif:
+        assert gif.n_frames == min(n, frames)
+        shown = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            shown.append(np.asarray(gif.convert("RGB")))
+    assert all(np.any(a != b) for a, b in zip(shown, shown[1:]))  # every frame moves on
+
+
+def test_no_gif_writes_everything_else_the_same(env, protrusive_run, tmp_path):
+    _, with_gif = protrusive_run
+    proc = _run(env, "--model", "protrusive", *TINY, "--t-end", "5", "--no-gif",
+                "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (tmp_path / "spreading.gif").exists()
+    kept = [name for name in FILES if name != "spreading.gif"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
+    assert sorted(json.loads((tmp_path / "summary.json").read_text())["files"]) == sorted(kept)
+    assert (tmp_path / "trajectory.csv").read_bytes() == (with_gif / "trajectory.csv").read_bytes()
 
 
 def test_simulate_csv_columns_and_units(protrusive_run):
@@ -215,3 +276,23 @@ def test_bad_density_in_a_subprocess_is_one_line_without_traceback(env, tmp_path
     assert proc.returncode == 2
     _one_error_line(proc.stderr, "jaxspread simulate: error: ligand site density 0")
     assert not (tmp_path / "o").exists()
+
+
+def test_union_length():
+    assert union_length([]) == 0
+    assert union_length([(5.0, 6.0), (0.0, 2.0), (1.0, 3.0)]) == pytest.approx(4.0)
+    assert union_length([(0.0, 10.0), (2.0, 3.0), (9.0, 10.0)]) == pytest.approx(10.0)
+
+
+def test_compile_clock_counts_compiling_not_running():
+    # Last in the file: it starts JAX's backend in this process, after the tests that fork.
+    def f(x):
+        return jnp.sin(x) * 2 + 1
+
+    step = jax.jit(f)
+    x = jnp.arange(3.0)
+    with CompileClock() as first:
+        step(x).block_until_ready()
+    with CompileClock() as again:
+        step(x).block_until_ready()
+    assert first.seconds > 0 and again.seconds == 0

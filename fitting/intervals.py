@@ -7,8 +7,11 @@ re-fit every other unknown, onsets included, with θ pinned, and take the 95 % i
 Δχ²(θ) = 2(loss(θ) − loss_min)/s² ≤ 3.84 (s² the residual variance; χ²₁ quantile).
 
 - `Pinned`: an objective with one linear combination of the unknowns held fixed.
-- `profile_walk`: the adaptive walk from the optimum outwards (the step doubles where the profile
-  is flat), ending on each side once Δχ² passes the level or at the search box (open).
+- `locate_end`: each end by root finding on Δχ² = level from the Gauss–Newton prediction, with
+  warm starts (a regular profile: 1–3 re-fits per end).
+- `profile_walk`, `walk_side`: the adaptive walk from the optimum outwards (the step doubles where
+  the profile is flat), ending on each side once Δχ² passes the level or at the search box (open);
+  where the profile is not regular.
 - `Profiles`: the strategy `fitting.fit` uses by default: every free parameter and the
   identifiable combination s0·σ_prot,max (the protrusive force per unit length of contact line,
   µm·Pa = µN/m, which the paper holds fixed in Fig 5D).
@@ -25,7 +28,8 @@ import numpy as np
 
 from .solvers import LevenbergMarquardt
 
-__all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "profile_likelihood", "profile_path", "profile_walk"]
+__all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "locate_end", "profile_likelihood", "profile_path",
+           "profile_walk", "walk_side"]
 
 LEVEL_95 = 3.84  # χ²₁ 95 % quantile
 # Identifiable combinations, as products of free parameters: name → (factors, unit).
@@ -123,6 +127,58 @@ class Profile:
     lowest: float = float("nan")
 
 
+def _refit(objective, weights, c, guess, solver):
+    """(cost, full optimum) of the re-fit with aᵀx pinned at c, started from `guess`."""
+    pinned = Pinned(objective, weights, c)
+    y, info = solver.run(pinned, pinned.reduce(guess), progress=False)
+    r = np.asarray(info["residuals"])
+    return 0.5 * float(r @ r), pinned.full(y)
+
+
+def _conditional_direction(covariance, w):
+    """Σa/aᵀΣa: how the Gauss–Newton optimum of the other unknowns moves per unit of c = aᵀx."""
+    if covariance is None or not np.all(np.isfinite(covariance)):
+        return None
+    sw = covariance @ w
+    return sw / float(w @ sw) if float(w @ sw) > 0 else None
+
+
+def _weights_vector(weights, n):
+    w = np.zeros(n)
+    for i, a in weights.items():
+        w[i] = a
+    return w
+
+
+def walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver, direction=None,
+              level=LEVEL_95, max_points=6, report=None, start=None):
+    """One side (`side` = ±1) of the adaptive walk of `profile_walk`, from `start` = (c, x)
+    (default: the optimum). Returns ([(c, cost, x)], open)."""
+    c, x = start if start is not None else (float(_weights_vector(weights, x_best.size) @ x_best), x_best)
+    step, last_delta, points = float(step0), 0.0, []
+    for _ in range(max_points):
+        c_new = c + side * step
+        at_edge = side * (c_new - edge) >= 0
+        c_new = edge if at_edge else c_new
+        guess = x + (direction * (c_new - c) if direction is not None else 0.0)
+        cost, x_new = _refit(objective, weights, c_new, guess, solver)
+        if not np.isfinite(cost):
+            return points, True
+        x, c = x_new, c_new
+        points.append((c, cost, x))
+        delta = 2.0 * (cost - loss_best) / s2
+        if report is not None:
+            report(c, cost, delta)
+        if delta > level:
+            return points, False
+        if at_edge:
+            return points, True
+        if delta - last_delta < 0.5:
+            step *= 2.0
+        last_delta = delta
+    return points, True
+
+
 def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, solver, covariance=None,
                  level=LEVEL_95, max_points=6, report=None):
     """Walk c = aᵀx from its optimum to both sides, re-fitting the rest at each point.
@@ -135,47 +191,64 @@ def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, s
     (open_lo, open_hi)), sorted by c, the optimum included.
     """
     x_best = np.asarray(x_best, float)
-    w = np.zeros(x_best.size)
-    for i, a in weights.items():
-        w[i] = a
-    c_best = float(w @ x_best)
-    direction = None
-    if covariance is not None and np.all(np.isfinite(covariance)):
-        sw = covariance @ w
-        if float(w @ sw) > 0:
-            direction = sw / float(w @ sw)
-    points = [(c_best, float(loss_best), x_best)]
+    w = _weights_vector(weights, x_best.size)
+    direction = _conditional_direction(covariance, w)
+    points = [(float(w @ x_best), float(loss_best), x_best)]
     opened = []
     for side, edge in ((1.0, c_hi), (-1.0, c_lo)):
-        c, x, step, last_delta, is_open = c_best, x_best, float(step0), 0.0, True
-        for _ in range(max_points):
-            c_new = c + side * step
-            at_edge = side * (c_new - edge) >= 0
-            c_new = edge if at_edge else c_new
-            guess = x + (direction * (c_new - c) if direction is not None else 0.0)
-            pinned = Pinned(objective, weights, c_new)
-            y, info = solver.run(pinned, pinned.reduce(guess), progress=False)
-            r = np.asarray(info["residuals"])
-            cost = 0.5 * float(r @ r)
-            if not np.isfinite(cost):
-                break
-            x, c = pinned.full(y), c_new
-            points.append((c, cost, x))
-            delta = 2.0 * (cost - loss_best) / s2
-            if report is not None:
-                report(c, cost, delta)
-            if delta > level:
-                is_open = False
-                break
-            if at_edge:
-                break
-            if delta - last_delta < 0.5:
-                step *= 2.0
-            last_delta = delta
+        found, is_open = walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver,
+                                   direction, level, max_points, report)
+        points += found
         opened.append(is_open)
     points.sort(key=lambda p: p[0])
     return (np.asarray([p[0] for p in points]), np.asarray([p[1] for p in points]), [p[2] for p in points],
             (opened[1], opened[0]))
+
+
+def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver, direction=None,
+               level=LEVEL_95, tol=0.1, max_points=4, report=None):
+    """One end of the interval by root finding on √Δχ²(c) = √level (secant steps, warm starts).
+
+    The first point is the Gauss–Newton prediction c_best ± √level·se; each next one is the
+    secant (√Δχ² is linear in c for a quadratic profile) through the last two points (the
+    optimum, √Δχ² = 0, first), each re-fit started from the previous optimum moved along the
+    conditional mean `direction`. Done once a point's √Δχ² is within `tol` of √level: the end
+    is then interpolated (or, a short way, extrapolated) linearly in √Δχ² from the two last
+    points; open where the profile stays below the level at `edge`. Returns
+    ([(c, cost, x)], end, open), or None where the profile is not regular (a failed re-fit,
+    √Δχ² not rising outwards, no end within `max_points`): then walk it (`walk_side`).
+    """
+    x_best = np.asarray(x_best, float)
+    c_best = float(_weights_vector(weights, x_best.size) @ x_best)
+    root = math.sqrt(level)
+    known = [(c_best, 0.0)]  # (c, √Δχ²)
+    c_prev, x_prev, points = c_best, x_best, []
+    c = c_best + side * root * se
+    for _ in range(max_points):
+        at_edge = side * (c - edge) >= 0
+        c = edge if at_edge else c
+        guess = x_prev + (direction * (c - c_prev) if direction is not None else 0.0)
+        cost, x = _refit(objective, weights, c, guess, solver)
+        if not np.isfinite(cost):
+            return None
+        points.append((c, cost, x))
+        delta = 2.0 * (cost - loss_best) / s2
+        if report is not None:
+            report(c, cost, delta)
+        q = math.sqrt(max(delta, 0.0))
+        (c1, q1), (c2, q2) = known[-1], (c, q)
+        known.append((c2, q2))
+        if (q2 - q1) * (abs(c2 - c_best) - abs(c1 - c_best)) <= 0:  # not rising outwards: flat, kinked
+            return None
+        end = c1 + (root - q1) * (c2 - c1) / (q2 - q1)
+        if abs(q2 - root) <= tol:
+            return points, end, False
+        if at_edge and q2 < root:
+            return points, edge, True
+        # The next point: the secant's root, moved at most 3× as far out as the current point.
+        c_prev, x_prev = c2, x
+        c = c2 + float(np.clip(end - c2, -3.0 * abs(c2 - c_best), 3.0 * abs(c2 - c_best)))
+    return None
 
 
 def crossing(c, delta, level=LEVEL_95):
@@ -213,6 +286,9 @@ class Profiles:
       and fitted in log space (s0·σ_prot,max).
     - `solver`: the re-fits' local solver (few iterations: each starts next to its answer).
     - `names`: the free parameters to profile (default: all).
+    - `locate`: find each end by root finding from the Gauss–Newton prediction (`locate_end`:
+      2–3 re-fits per end where the profile is regular), and walk (`walk_side`) only where it
+      is not; False: walk every side.
     """
 
     level: float = LEVEL_95
@@ -220,6 +296,7 @@ class Profiles:
     combinations: bool = True
     solver: LevenbergMarquardt = LevenbergMarquardt(max_iter=6)
     names: tuple | None = None
+    locate: bool = True
 
     def targets(self, problem):
         """{name: ({index: weight}, to interface units, unit)} of what is profiled."""
@@ -250,20 +327,39 @@ class Profiles:
                 print(f"  {name} = {to_value(c):.6g}: loss {cost:.6e}  Δχ² {delta:.2f}", flush=True)
 
         x = np.asarray(result.x, float)
-        full_w = {i: a for i, a in weights.items()}
-        c, costs, optima, opened = profile_walk(
-            objective, x, result.loss, result.residual_variance, full_w, min(c_lo, float(w @ x[:problem.n_free])),
-            max(c_hi, float(w @ x[:problem.n_free])), step0, self.solver,
-            covariance=cov, level=self.level, max_points=self.max_points, report=report)
+        s2, c_best = result.residual_variance, float(w @ x[:problem.n_free])
+        edges = {1.0: max(c_hi, c_best), -1.0: min(c_lo, c_best)}
+        direction = _conditional_direction(cov, _weights_vector(weights, x.size))
+        points, ends, opened = [(c_best, float(result.loss), x)], {}, {}
+        for side, edge in edges.items():
+            located = None
+            if self.locate and cov is not None and np.isfinite(se) and se > 0:
+                located = locate_end(objective, x, result.loss, s2, weights, side, edge, se, self.solver,
+                                     direction, self.level, report=report)
+            if located is None:
+                found, opened[side] = walk_side(objective, x, result.loss, s2, weights, side, edge, step0,
+                                                self.solver, direction, self.level, self.max_points, report)
+            else:
+                found, ends[side], opened[side] = located
+            points += found
+        points.sort(key=lambda p: p[0])
+        c = np.asarray([p[0] for p in points])
+        costs = np.asarray([p[1] for p in points])
         lowest = float(np.min(costs))
-        delta = 2.0 * (costs - min(lowest, result.loss)) / result.residual_variance
+        delta = 2.0 * (costs - min(lowest, result.loss)) / s2
         lo, hi = crossing(c, delta, self.level)
-        lo_open, hi_open = opened[0] and not np.isfinite(lo), opened[1] and not np.isfinite(hi)
+        lo, hi = ends.get(-1.0, lo), ends.get(1.0, hi)
+        lo_open, hi_open = opened[-1.0] and not np.isfinite(lo), opened[1.0] and not np.isfinite(hi)
+        if -1.0 in ends:
+            lo_open = opened[-1.0]
+        if 1.0 in ends:
+            hi_open = opened[1.0]
         lo = c[0] if not np.isfinite(lo) else lo
         hi = c[-1] if not np.isfinite(hi) else hi
         values = np.asarray([to_value(v) for v in c])
         return Profile(name, values, delta, (to_value(lo), to_value(hi)),
-                       tuple(problem.values(jnp.asarray(o)) for o in optima), (bool(lo_open), bool(hi_open)), lowest)
+                       tuple(problem.values(jnp.asarray(p[2])) for p in points), (bool(lo_open), bool(hi_open)),
+                       lowest)
 
     def attach(self, problem, result, objective, box, progress=False):
         """`result` with `intervals`, `intervals_open`, `combinations`, `profiles` and `std_error_flags`."""

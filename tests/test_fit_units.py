@@ -92,10 +92,10 @@ def test_residuals_mask_padding_and_append_priors():
 class Rise:
     """Residuals of A(1 − exp(−t/T)) against noisy samples, x = (ln A, ln T)."""
 
-    def __init__(self):
+    def __init__(self, noise=0.05, n=40):
         rng = np.random.default_rng(0)
-        self.t = np.linspace(0.0, 10.0, 40)
-        self.y = 5.0 * (1 - np.exp(-self.t / 2.0)) + 0.05 * rng.standard_normal(self.t.size)
+        self.t = np.linspace(0.0, 10.0, n)
+        self.y = 5.0 * (1 - np.exp(-self.t / 2.0)) + noise * rng.standard_normal(self.t.size)
         self.f = jax.jit(lambda x: jnp.exp(x[0]) * (1 - jnp.exp(-self.t / jnp.exp(x[1]))) - self.y)
 
     def residuals(self, x):
@@ -222,6 +222,32 @@ def test_profile_path_is_the_minimum_over_the_other_unknowns():
     assert hi == pytest.approx(best[1] + 1.96 * se, abs=0.05 * se)
 
 
+@pytest.mark.parametrize("index", [0, 1])
+def test_located_profile_ends_match_a_dense_profile_of_a_nonlinear_problem(index):
+    """`locate_end` (secant steps on √Δχ² from the Gauss–Newton prediction) against the crossing of
+    a dense profile (61 re-fits over ±3 SE) of a noisy exponential rise of 12 points, whose
+    profiles are not parabolas (ends 0.1–0.5 SE from the Gauss–Newton ±1.96 SE): the same ends
+    to 2 % of a standard error, from at most 3 re-fits per end."""
+    from fitting.intervals import crossing, locate_end, profile_path
+
+    problem = Rise(noise=1.0, n=12)
+    solver = LevenbergMarquardt(chi2_tol=1e-10)
+    best, _ = solver.run(problem, np.log([2.0, 5.0]), progress=False)
+    r, J = problem.residuals_and_jacobian(best)
+    s2, loss = float(r @ r) / (r.size - 2), 0.5 * float(r @ r)
+    cov = s2 * np.linalg.inv(J.T @ J)
+    se = float(np.sqrt(cov[index, index]))
+    grid = best[index] + se * np.linspace(-3.0, 3.0, 61)
+    costs, _ = profile_path(problem, best, index, grid, solver)
+    dense = crossing(grid, 2.0 * (costs - loss) / s2, 3.84)
+    direction = cov[:, index] / cov[index, index]
+    for side, expected in ((-1.0, dense[0]), (1.0, dense[1])):
+        points, end, opened = locate_end(problem, best, loss, s2, {index: 1.0}, side, best[index] + side * 50.0,
+                                         se, solver, direction)
+        assert not opened and len(points) <= 3
+        assert end == pytest.approx(expected, abs=0.02 * se)
+
+
 Z95 = np.sqrt(3.84)  # Δχ² = 3.84 on an exact parabola
 
 
@@ -272,7 +298,7 @@ def test_profile_intervals_of_a_linear_problem_are_the_gauss_newton_ones():
         assert out.intervals_open[name] == (False, False)
         prof = out.profiles[name]
         z = (np.log(prof["values"]) - result.x[i]) / se_u
-        assert np.allclose(prof["delta_chi2"], z**2, atol=1e-6) and len(z) >= 5
+        assert np.allclose(prof["delta_chi2"], z**2, atol=1e-6) and len(z) >= 3  # the optimum and both ends
     assert out.std_error_flags == ()  # on a parabola the two agree
     combo = out.combinations["s0*sigma_prot_max"]
     se_c = np.sqrt(cov_u.sum())

@@ -26,10 +26,8 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import matplotlib
 import numpy as np
 import optimistix as optx
-from matplotlib.figure import Figure
 
 from .data import Curve, CurveSet
 
@@ -367,6 +365,9 @@ def plot_summary(curveset: CurveSet, fits, path: str | os.PathLike, dt: float = 
     (maximal slope, µm²/s) and (3) plateau A_max (µm²) against density on a log axis, each cell as a
     dot and the per-density mean ± SEM as an error bar.
     """
+    import matplotlib
+    from matplotlib.figure import Figure
+
     rows = summarize(curveset, fits)
     means = aligned_mean_curves(curveset, fits, dt=dt)
     densities = curveset.densities

@@ -19,6 +19,8 @@ run, on this machine):
    (site_shift spread over [0, 1)). Under `vmap` the step's `lax.cond` becomes a select, so every
    member pays all `max_steps` steps: the budget is set to 1.3× the steps one trajectory needs
    (measured first, plain jit), and a member that runs out would show status 3.
+5. `jobs` (only with `--sections jobs`): whole processes as a user runs them, cold and warm
+   compilation cache, compared with `benchmarks/baseline_jobs.json` (`benchmarks/jobs.py`).
 
 Targets (2-core CPU): 200 s protrusive trajectory ≤ 1.0 s after compile, discrete and
 protrusive-adhesion ≤ 1.5 s, Brownian zipper over 400 s ≤ 3 s; compile ≤ 15 s; 16-trajectory vmap
@@ -49,7 +51,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 MODELS = ("protrusive", "discrete", "protrusive-adhesion", "brownian")
-SECTIONS = ("forward", "gradients", "memory", "batch")
+SECTIONS = ("forward", "gradients", "memory", "batch", "jobs")
+DEFAULT_SECTIONS = SECTIONS[:4]  # `jobs` (whole processes, tens of minutes) only when asked for
 TARGETS = {"run_s": {"protrusive": 1.0, "discrete": 1.5, "protrusive-adhesion": 1.5, "brownian": 3.0},
            "compile_s": 15.0, "batch16_over_one": 10.0, "gradient_over_forward": 3.0}
 GRAD_FIELDS = ("s0", "t0", "sigma_prot_max")
@@ -274,7 +277,8 @@ def main(argv=None):
     p.add_argument("--batch-t-end", type=float, help="batch trajectories (s); 20, quick 2")
     p.add_argument("--batch-sizes", type=int, nargs="+", help="batch sizes; 1 4 16 64, quick 1 4")
     p.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS))
-    p.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    p.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(DEFAULT_SECTIONS),
+                   help="default: %(default)s; jobs: whole processes (benchmarks/jobs.py)")
     args = p.parse_args(argv)
     quick = args.quick
     if args.out is None:
@@ -310,12 +314,19 @@ def main(argv=None):
         res["memory"] = memory(grad_t_end, compiled, log, elements)
     if "batch" in args.sections:
         res["batch"] = batch(sizes, batch_t_end, args.repeats, log, elements)
+    if "jobs" in args.sections:
+        import jobs
+
+        baseline = json.loads(jobs.BASELINE.read_text()) if jobs.BASELINE.is_file() and not quick else {}
+        res["jobs"] = jobs.compare(jobs.run(jobs.CASES, quick, log), baseline)
     res["total_s"] = round(time.perf_counter() - start, 1)
     res["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     print(f"# {info['processor']}, {info['nproc']} CPUs, jax {info['jax']} ({info['backend']}: "
           f"{', '.join(info['devices'])}), load at start {info['loadavg_1_5_15']}, at end "
           f"{res['machine']['loadavg_end']}; total {res['total_s']} s\n")
     print(table(res))
+    if "jobs" in res:
+        print("\n## whole jobs (benchmarks/jobs.py)\n\n" + jobs.table(res["jobs"], baseline))
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(res, fh, indent=2, ensure_ascii=False)

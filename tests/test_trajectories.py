@@ -91,28 +91,36 @@ def test_eq11_lower_branch_divides_by_the_runs_own_transition_area():
 @pytest.mark.parametrize("name", ["discrete", "protrusive"])
 def test_while_loop_simulator_is_the_scan_and_stops_when_the_run_ends(name):
     """`make_simulator(reverse=False)` (a `lax.while_loop` that fills the save times as steps pass
-    them) gives the scan's trajectory to rounding, also with a budget far above need and under
-    `vmap`, and the same forward-mode derivative; it reports an exhausted budget like the scan."""
+    them) takes the scan's steps and gives its trajectory (to rounding, as amplified by the time
+    loop), also with a budget far above need and under `vmap`, and the same forward-mode
+    derivative; it reports an exhausted budget like the scan."""
     model = get_model(name)
     params, scan = trajectory(name)
     t = jnp.asarray(T_SAVE)
     fields = ("contact_area", "cell_area", "volume", "tension", "protrusion", "bound_sites", "r", "z")
 
-    def same(a, b):
+    # Two compiled programs of the same loop differ in rounding (fusion, and programs loaded from
+    # the compilation cache were compiled with other CPU flags), which the time loop amplifies to
+    # 2e-5–2e-4 of the area (measured: one run's scan, its while loop, and either under vmap):
+    # 1e-3 tells that apart from a run that took a step too many (~1 % of the area per step here),
+    # kept another member's values or saved the wrong step. The step counts must agree exactly.
+    def same(a, b, tol=1e-3):
         for f in fields:
             ref = np.asarray(getattr(a, f))
             scale = max(float(np.max(np.abs(ref))), 1e-300)
-            np.testing.assert_allclose(np.asarray(getattr(b, f)), ref, rtol=0, atol=1e-9 * scale, err_msg=f)
+            np.testing.assert_allclose(np.asarray(getattr(b, f)), ref, rtol=0, atol=tol * scale, err_msg=f)
 
     run = make_simulator(model, Config(n_free=8, n_disk=4, max_steps=4 * int(scan.steps)), T_END, reverse=False)
     loop = jax.tree_util.tree_map(np.asarray, jax.jit(run)(params, t))
     same(scan, loop)
     assert int(loop.status) == 0 and int(loop.steps) == int(scan.steps)
-    # Under vmap (the members end at different steps) against the vmapped scan: a batch's
-    # arithmetic differs from one run's in rounding, which the contact rule amplifies to ~1e-5.
+    # Under vmap (the members end at different steps) against the vmapped scan, and each member
+    # against its own run.
     batch = params.replace(s0=jnp.asarray([params.s0, 1.1 * params.s0]))
     both = jax.jit(run)(batch, t)
+    assert [int(k) for k in both.steps] == [int(scan.steps), int(jax.jit(run)(batch.replace(s0=batch.s0[1]), t).steps)]
     same(jax.jit(make_simulator(model, CONFIG, T_END))(batch, t), both)
+    same(scan, jax.tree_util.tree_map(lambda a: a[0], both))
     assert np.all(np.asarray(both.status) == 0)
     if name == "discrete":  # forward mode through the loop (two passes): the scan's tangent
         tangent = {}
@@ -125,8 +133,8 @@ def test_while_loop_simulator_is_the_scan_and_stops_when_the_run_ends(name):
             tangent[reverse] = np.asarray(jax.jit(lambda s0, f=area: jax.jvp(f, (s0,), (jnp.ones(()),))[1])(
                 jnp.asarray(params.s0)))
         scale = float(np.max(np.abs(tangent[True])))
-        assert scale > 0
-        np.testing.assert_allclose(tangent[False], tangent[True], rtol=0, atol=1e-8 * scale)
+        assert scale > 0  # to the rounding the time loop amplifies (above)
+        np.testing.assert_allclose(tangent[False], tangent[True], rtol=0, atol=1e-3 * scale)
     # Too small a budget: the run stops there and says so, as the scan does.
     short = jax.jit(make_simulator(model, Config(n_free=8, n_disk=4, max_steps=5), T_END, reverse=False))(params, t)
     assert int(short.status) == 3 and int(short.steps) == 5 and np.isnan(np.asarray(short.contact_area)[-1])

@@ -152,7 +152,7 @@ def test_fit_with_observables_random_effects_and_posterior_writes_everything(tmp
     data = tmp_path / "obs.csv"
     write_curves(data, curves)
     out = tmp_path / "o"
-    code = main(["fit", str(data), "--model", "protrusive", "--free", "s0,sigma_prot_max", "--n-free", "6",
+    code = main(["fit", str(data), "--model", "protrusive", "--free", "s0,sigma_prot_max", "--n-free", "8",
                  "--out", str(out), "--starts", "1", "--max-iter", "2", "--no-intervals",
                  "--random-effects", "s0", "--posterior", "--posterior-samples", "4", "--chains", "2"])
     assert code in (0, 1, 3)  # the fit's outcome at 2 iterations; the stages must all run

@@ -44,8 +44,7 @@ class Objective:
     onsets; pass the earliest onsets of several starts to cover them all); `max_steps` is the
     scan length of the batched simulator, doubled (and recompiled) whenever a call exhausts it.
     `areas(U)` simulates m parameter sets at once (one batch, one compiled program per m: the
-    Jacobian's p perturbed rows and the global search's chunks of p starts share it) and
-    remembers the last single sets it ran (a trial step is the next Jacobian's base point).
+    Jacobian's p + 1 rows and the global search's chunks of p + 1 starts share it).
     """
 
     def __init__(self, problem: FitProblem, onsets, max_steps):
@@ -54,8 +53,7 @@ class Objective:
         self.max_steps = int(max_steps)
         self.max_step = np.concatenate([np.full(problem.n_free, 0.3), np.full(problem.n_curves, 10.0)])
         self.dof = problem.n_data - problem.n_free - problem.n_curves
-        self.batch = problem.n_free
-        self._recent = {}  # single sets run lately: bytes of u -> areas (`areas`)
+        self.batch = problem.n_free + 1
         self._programs, self._compiled = {}, {}
         self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)
         t_grid, p = self.t_grid, problem.n_free
@@ -122,27 +120,20 @@ class Objective:
         """Simulated grids (m, n_series·n_densities, n_grid) of m sets of the free parameters (fit
         units; rows as in `FitProblem.simulator`).
 
-        Several sets run in batches of `batch` (= p, the finite-difference Jacobian's perturbed
-        rows, the last batch padded), so one compiled program serves the search and the
-        Jacobians; a single set (a trial step, a Jacobian's base point) has its own, and the last
-        `RECENT` single sets are remembered and not run again. With `grow=False`:
+        Several sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
+        last batch padded), so one compiled program serves the search and the Jacobians; a single
+        set (a trial step) has its own. With `grow=False`:
         (areas, status, steps), the last two per set and run (m, n_densities·shifts), at this
         budget whatever the runs needed.
         """
         U = np.atleast_2d(np.asarray(U, float))
         m = U.shape[0]
-        key = U[0].tobytes() if m == 1 and grow else None
-        if key in self._recent:
-            return self._recent[key]
         b = 1 if m == 1 else self.batch  # one set alone: its own (cheaper) program
         padded = np.concatenate([U, np.repeat(U[-1:], (-m) % b, axis=0)])
         run = self.program("areas", jax.jit, grow)
         outs = [run(jnp.asarray(padded[k:k + b])) for k in range(0, padded.shape[0], b)]
         if grow:
-            out = jnp.concatenate(outs)[:m]
-            if key is not None:
-                self._recent = dict(list(self._recent.items())[1 - RECENT:] + [(key, out)])
-            return out
+            return jnp.concatenate(outs)[:m]
         per_set = [np.concatenate([np.asarray(o[j]).reshape(b, -1) for o in outs])[:m] for j in (1, 2)]
         return (np.concatenate([np.asarray(o[0]) for o in outs])[:m], *per_set)
 
@@ -211,9 +202,6 @@ class Objective:
         raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps), reverse=True)
         cost = self._cost_program(lambda U: raw(U, self.t_grid))
         return jax.jit(lambda x: cost(x)[0])
-
-
-RECENT = 4  # single parameter sets whose simulated grids an `Objective` remembers
 
 
 def _value_and_grad_aux(cost, x):

@@ -100,12 +100,12 @@ class FiniteDifferences(eqx.Module):
         return (self.covariance_step, -self.covariance_step) if covariance else (self.step,)
 
     def grid_jacobian(self, objective, u, step):
-        """(A, ∂A/∂u) on the grid: A at u (`objective.areas` of one set, which remembers the sets
-        it ran: after a solver's accepted trial step, no new run) and the p perturbed sets as
-        one batch."""
-        base = objective.areas(u[None])[0]
-        perturbed = objective.areas(u[None] + step * jnp.eye(u.shape[-1]))
-        return base, self.differences(jnp.concatenate([base[None], perturbed]), step)
+        """(A, ∂A/∂u) on the grid: the rows run as one batch of `objective.areas` (the base point
+        in the same batch as its perturbations, so that each difference compares runs of one
+        program: runs of two programs differ by rounding that the time loop amplifies to ~1e-4
+        of the area, 0.3 % of a derivative over a 3 % step)."""
+        a_rows = objective.areas(self.rows(u, step))
+        return a_rows[0], self.differences(a_rows, step)
 
     def rows(self, u, step):
         """The simulated parameter sets: u and u + step·e_k (fit units), shape (p + 1, …, p);

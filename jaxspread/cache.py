@@ -8,8 +8,8 @@ jax's own `JAX_COMPILATION_CACHE_DIR`, else a per-user folder (`$XDG_CACHE_HOME/
 by default `~/.cache/jaxspread/xla`). `--no-cache`, or `JAXSPREAD_CACHE_DIR=off`, turns it off.
 
 Entries are a few MB per program and are never evicted (jax evicts only with the `filelock`
-package installed): the folder can be deleted at any time. The package never turns it on at import: entry points (the command line, the notebooks, the
-test suite) call `enable`.
+package installed): the folder can be deleted at any time. The package never turns it on at
+import: entry points (the command line, the notebooks, the test suite) call `enable`.
 """
 
 from __future__ import annotations

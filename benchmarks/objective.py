@@ -1,0 +1,79 @@
+"""The cost of one fit evaluation: the compiled simulator programs of `fitting.Objective`.
+
+On the bundled example (discrete model, 4 densities, the save grid of the fit), at the demo's
+resolution (12 + 6 elements) unless `--n-free` is given: the compile time and the median wall
+time of the single-set program (a solver's trial step: one run per density) and of the batch
+program (the finite-difference Jacobian's p + 1 sets, also the global search's chunks), with the
+steps the runs took and the scan length a `lax.scan` would have paid. Prints a table and the
+load average; `--json PATH` also writes it.
+
+Usage::
+
+    python benchmarks/objective.py [--n-free 12] [--repeats 3] [--json PATH] [--quick]
+
+`--quick`: 8 elements, one repeat (a smoke test).
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--n-free", type=int, default=12)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--json")
+    p.add_argument("--quick", action="store_true")
+    args = p.parse_args(argv)
+    n_free, repeats = (8, 1) if args.quick else (args.n_free, args.repeats)
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+
+    from fitting.data import load_curves
+    from fitting.example import example_data_path
+    from fitting.fitter import prepare
+    from fitting.problem import FitProblem
+    from jaxspread import Config, Params, get_model
+
+    model = get_model("discrete")
+    config = Config(n_free=n_free, n_disk=max(n_free // 2, 4))
+    problem = FitProblem(load_curves(example_data_path()), model, ("s0", "t0", "sigma_prot_max"),
+                         start=Params(mu=model.viscosity), config=config)
+    objective = prepare(problem, scale=1.5)
+    u = np.asarray([float(problem.to_u(k, getattr(problem.start, k))) for k in problem.free])
+    rows = []
+    load = os.getloadavg()[0]
+    for name, sets in (("single set", 1), (f"batch of {objective.batch}", objective.batch)):
+        U = np.repeat(u[None], sets, axis=0)
+        before = objective.compile_seconds
+        walls = []
+        for _ in range(repeats + 1):  # the first call compiles
+            t0 = time.perf_counter()
+            _, status, steps = objective.areas(U, grow=False)
+            walls.append(time.perf_counter() - t0)
+        rows.append({"program": name, "runs": int(np.size(status)),
+                     "compile_s": round(objective.compile_seconds - before, 2),
+                     "run_s": round(statistics.median(walls[1:]), 3), "max_steps_taken": int(np.max(steps)),
+                     "scan_length": objective.max_steps, "all_ok": bool(np.all(status == 0))})
+    print(f"# discrete, bundled example, {n_free} + {max(n_free // 2, 4)} elements, {objective.t_grid.size} save "
+          f"times; load average {load:.2f} → {os.getloadavg()[0]:.2f}; jax {jax.__version__}")
+    print("| program | runs | compile (s) | run (s, median) | most steps taken | scan length |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['program']} | {r['runs']} | {r['compile_s']:.1f} | {r['run_s']:.2f} | {r['max_steps_taken']} | "
+              f"{r['scan_length']} |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"rows": rows, "load": load, "n_free": n_free}, f, indent=2)
+    return 0 if all(r["all_ok"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -406,67 +406,35 @@ class Stepper:
         return jax.lax.while_loop(lambda s_: self.active(s_, params, t_end, phase),
                                   lambda s_: self.advance(s_, params, t_end)[0], state)
 
-    def sweep(self, params, t_save, max_steps):
-        """The run from the resting cell to t_save[-1] in one `lax.while_loop` that stops when the
-        run ends, each save time filled in as a step passes it; at most `max_steps` steps.
+    def sweep(self, state, first, params, t_save, max_steps):
+        """The steps from `state` while the run goes on, at most until `state.steps` = `max_steps`
+        (`lax.while_loop`), each save time filled in as a step passes it.
 
-        For a model with `passes` = 2 the same loop first runs the pass that finds A_c,trans
-        (`first_pass`, on the parameters without their gradients) and then restarts from the
-        resting cell with A_trans_ref set to it, as `make_simulator`'s two loops do: one step in
-        the program instead of two, so it compiles in about half the time. Returns (final
-        state, values at `t_save`, reached, largest volume correction), the values interpolated
-        between the two steps around each save time as `interpolate` does. Where a `scan` pays
-        its whole budget, this stops with the run (under `vmap`: when every member has
-        ended). Forward mode (`jax.jvp`, `jax.jacfwd`) goes through it; reverse mode cannot.
+        Returns (final state, values at `t_save`, reached, largest volume correction), the values
+        interpolated between the two steps around each save time as `interpolate` does. It stops
+        when the run ends, where a `scan` pays its whole budget (under `vmap`: when every member
+        has ended), and keeps no per-step records. Forward mode (`jax.jvp`, `jax.jacfwd`) goes
+        through it; reverse mode cannot (use `scan`).
         """
-        t_end = jnp.asarray(t_save[-1], dtype=float)
-        two = self.model.passes > 1
-        phase, horizon = first_pass(self.config)
-        guess = jax.lax.stop_gradient(params)
-
-        def begin(p):
-            state, record = self.start(p)
-            values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), record), t_save)
-            return state, record, values, t_save <= state.t
-
-        in_first = jnp.asarray(two)
-        state, record, values, reached = begin(guess if two else params)
-        carry = (state, record, values, reached, jnp.zeros(()), params.A_trans_ref, in_first)
-
-        def current(a_ref, in_first):
-            """The parameters of the pass: the guess in the first, A_trans_ref handed over in the next."""
-            handed = params.replace(A_trans_ref=a_ref)
-            return jax.tree_util.tree_map(lambda g, q: jnp.where(in_first, g, q), guess, handed)
+        t_end = t_save[-1]
+        values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), first), t_save)
+        carry = (state, first, values, t_save <= state.t, jnp.zeros(()))
 
         def go_on(carry):
-            state, *_, a_ref, in_first = carry
-            return in_first | (self.active(state, current(a_ref, in_first), t_end) & (state.steps < max_steps))
-
-        def advance(carry):
-            state, last, values, reached, correction, a_ref, in_first = carry
-            state, record = self.advance(state, current(a_ref, in_first), jnp.where(in_first, horizon, t_end))
-            now_values, now = interpolate(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), last, record),
-                                          t_save)
-            new = now & ~reached & ~in_first
-            values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
-                      for k, v in values.items()}
-            correction = jnp.where(in_first, correction, jnp.maximum(correction, record["correction"]))
-            return state, record, values, reached | new, correction, a_ref, in_first
-
-        def restart(carry):
-            # The first pass has ended: the next divides Eq 11's lower branch by what it latched.
-            a_ref = jax.lax.stop_gradient(carry[0].area_trans)
-            return (*begin(params.replace(A_trans_ref=a_ref)), jnp.zeros(()), a_ref, jnp.asarray(False))
+            return self.active(carry[0], params, t_end) & (carry[0].steps < max_steps)
 
         def step(carry):
-            state, *_, a_ref, in_first = carry
-            if not two:
-                return advance(carry)
-            first_done = in_first & ~self.active(state, guess, jnp.asarray(horizon, dtype=float), phase)
-            return jax.lax.cond(first_done, restart, advance, carry)
+            state, last, values, reached, correction = carry
+            state, record = self.advance(state, params, t_end)
+            now_values, now = interpolate(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), last, record),
+                                          t_save)
+            new = now & ~reached
+            values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
+                      for k, v in values.items()}
+            return state, record, values, reached | now, jnp.maximum(correction, record["correction"])
 
-        final, _, values, reached, correction, a_ref, _ = jax.lax.while_loop(go_on, step, carry)
-        return final, values, reached, correction, a_ref
+        final, _, values, reached, correction = jax.lax.while_loop(go_on, step, carry)
+        return final, values, reached, correction
 
     def trajectory(self, params, picked, reached, final, correction, t_save):
         """The `Trajectory` from the records interpolated at the save times (`interpolate`)."""
@@ -529,9 +497,6 @@ def make_simulator(model, config=Config(), t_end=None, *, devices=None, reverse=
     def one(params, t_save):
         t_save = jnp.asarray(t_save, dtype=float)
 
-        if not reverse:
-            final, picked, reached, correction, a_ref = stepper.sweep(params, t_save, max_steps)
-            return stepper.trajectory(params.replace(A_trans_ref=a_ref), picked, reached, final, correction, t_save)
         if model.passes > 1:
             # The first pass runs to the latch of A_c,trans and hands it to the second as
             # A_trans_ref (`Protrusion.lower_reference`). Gradients hold it at the value handed
@@ -541,6 +506,9 @@ def make_simulator(model, config=Config(), t_end=None, *, devices=None, reverse=
             latched = stepper.loop(stepper.start(guess)[0], guess, jnp.asarray(horizon, dtype=float), phase)
             params = params.replace(A_trans_ref=latched.area_trans)
         state, first = stepper.start(params)
+        if not reverse:
+            final, picked, reached, correction = stepper.sweep(state, first, params, t_save, max_steps)
+            return stepper.trajectory(params, picked, reached, final, correction, t_save)
         final, ys = stepper.scan(state, params, t_save[-1], max_steps)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, ys)
         picked, reached = interpolate(ys, t_save)

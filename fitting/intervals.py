@@ -151,10 +151,10 @@ def _weights_vector(weights, n):
 
 
 def walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver, direction=None,
-              level=LEVEL_95, max_points=6, report=None, start=None):
-    """One side (`side` = ±1) of the adaptive walk of `profile_walk`, from `start` = (c, x)
-    (default: the optimum). Returns ([(c, cost, x)], open)."""
-    c, x = start if start is not None else (float(_weights_vector(weights, x_best.size) @ x_best), x_best)
+              level=LEVEL_95, max_points=6, report=None):
+    """One side (`side` = ±1) of the adaptive walk of `profile_walk`, from the optimum `x_best`.
+    Returns ([(c, cost, x)], open)."""
+    c, x = float(_weights_vector(weights, x_best.size) @ x_best), x_best
     step, last_delta, points = float(step0), 0.0, []
     for _ in range(max_points):
         c_new = c + side * step
@@ -221,13 +221,13 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
     x_best = np.asarray(x_best, float)
     c_best = float(_weights_vector(weights, x_best.size) @ x_best)
     root = math.sqrt(level)
-    known = [(c_best, 0.0)]  # (c, √Δχ²)
-    c_prev, x_prev, points = c_best, x_best, []
+    c1, q1, x1 = c_best, 0.0, x_best  # the last point: c, √Δχ² and the re-fitted unknowns
+    points = []
     c = c_best + side * root * se
     for _ in range(max_points):
         at_edge = side * (c - edge) >= 0
         c = edge if at_edge else c
-        guess = x_prev + (direction * (c - c_prev) if direction is not None else 0.0)
+        guess = x1 + (direction * (c - c1) if direction is not None else 0.0)
         cost, x = _refit(objective, weights, c, guess, solver)
         if not np.isfinite(cost):
             return None
@@ -235,9 +235,7 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         delta = 2.0 * (cost - loss_best) / s2
         if report is not None:
             report(c, cost, delta)
-        q = math.sqrt(max(delta, 0.0))
-        (c1, q1), (c2, q2) = known[-1], (c, q)
-        known.append((c2, q2))
+        c2, q2 = c, math.sqrt(max(delta, 0.0))
         if (q2 - q1) * (abs(c2 - c_best) - abs(c1 - c_best)) <= 0:  # not rising outwards: flat, kinked
             return None
         end = c1 + (root - q1) * (c2 - c1) / (q2 - q1)
@@ -246,7 +244,7 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         if at_edge and q2 < root:
             return points, edge, True
         # The next point: the secant's root, moved at most 3× as far out as the current point.
-        c_prev, x_prev = c2, x
+        c1, q1, x1 = c2, q2, x
         c = c2 + float(np.clip(end - c2, -3.0 * abs(c2 - c_best), 3.0 * abs(c2 - c_best)))
     return None
 
@@ -347,15 +345,13 @@ class Profiles:
         costs = np.asarray([p[1] for p in points])
         lowest = float(np.min(costs))
         delta = 2.0 * (costs - min(lowest, result.loss)) / s2
-        lo, hi = crossing(c, delta, self.level)
-        lo, hi = ends.get(-1.0, lo), ends.get(1.0, hi)
-        lo_open, hi_open = opened[-1.0] and not np.isfinite(lo), opened[1.0] and not np.isfinite(hi)
-        if -1.0 in ends:
-            lo_open = opened[-1.0]
-        if 1.0 in ends:
-            hi_open = opened[1.0]
-        lo = c[0] if not np.isfinite(lo) else lo
-        hi = c[-1] if not np.isfinite(hi) else hi
+        crossed = dict(zip((-1.0, 1.0), crossing(c, delta, self.level)))
+        for side in (-1.0, 1.0):  # a walked end: where it crossed the level, or open (the last point)
+            if side not in ends:
+                opened[side] = opened[side] and not np.isfinite(crossed[side])
+                ends[side] = crossed[side] if np.isfinite(crossed[side]) else (c[0] if side < 0 else c[-1])
+        lo, hi = ends[-1.0], ends[1.0]
+        lo_open, hi_open = opened[-1.0], opened[1.0]
         values = np.asarray([to_value(v) for v in c])
         return Profile(name, values, delta, (to_value(lo), to_value(hi)),
                        tuple(problem.values(jnp.asarray(p[2])) for p in points), (bool(lo_open), bool(hi_open)),

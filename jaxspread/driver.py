@@ -21,8 +21,8 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .batch import BATCH_AXIS, batch_mesh, padded_size, to_host
 from .models import as_model
 from .params import Params, names, validate
-from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, first_pass, interpolate, last_pass, over_batch,
-                       require_float64, step_budget)
+from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, fill_passed, first_pass, last_pass, over_batch,
+                       require_float64, saved_at, step_budget)
 
 CHUNK = 64  # steps per compiled call: Ctrl-C and progress are handled between calls
 _CAP_FACTOR = 8  # with Config.max_steps None, a run stops after this many times `step_budget`
@@ -174,8 +174,7 @@ def _start(model, config, params, t_save):
 
     def one(params):
         state, first = stepper.start(params)
-        values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), first), t_save)
-        return state, first, values, jnp.zeros(t_save.shape, bool), jnp.zeros(())
+        return state, first, saved_at(first, t_save), jnp.zeros(t_save.shape, bool), jnp.zeros(())
 
     return over_batch(one, params)(params)
 
@@ -189,12 +188,9 @@ def _chunk(model, config, params, t_save, carry, phase, t_end):
     def one(params, state, last, values, reached, correction):
         state, ys = stepper.scan(state, params, t_end, CHUNK, phase)
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), last, ys)
-        now_values, now = interpolate(ys, t_save)
-        new = now & ~reached
-        values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
-                  for k, v in values.items()}
+        values, reached = fill_passed(values, reached, ys, t_save)
         last = jax.tree_util.tree_map(lambda a: a[-1], ys)
-        carry = (state, last, values, reached | now, jnp.maximum(correction, jnp.max(ys["correction"])))
+        carry = (state, last, values, reached, jnp.maximum(correction, jnp.max(ys["correction"])))
         return carry, stepper.active(state, params, t_end, phase)
 
     return over_batch(one, params, *(0,) * len(carry))(params, *carry)

@@ -417,8 +417,7 @@ class Stepper:
         through it; reverse mode cannot (use `scan`).
         """
         t_end = t_save[-1]
-        values, _ = interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), first), t_save)
-        carry = (state, first, values, t_save <= state.t, jnp.zeros(()))
+        carry = (state, first, saved_at(first, t_save), t_save <= state.t, jnp.zeros(()))
 
         def go_on(carry):
             return self.active(carry[0], params, t_end) & (carry[0].steps < max_steps)
@@ -426,12 +425,9 @@ class Stepper:
         def step(carry):
             state, last, values, reached, correction = carry
             state, record = self.advance(state, params, t_end)
-            now_values, now = interpolate(jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), last, record),
-                                          t_save)
-            new = now & ~reached
-            values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
-                      for k, v in values.items()}
-            return state, record, values, reached | now, jnp.maximum(correction, record["correction"])
+            ys = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), last, record)
+            values, reached = fill_passed(values, reached, ys, t_save)
+            return state, record, values, reached, jnp.maximum(correction, record["correction"])
 
         final, _, values, reached, correction = jax.lax.while_loop(go_on, step, carry)
         return final, values, reached, correction
@@ -518,6 +514,21 @@ def make_simulator(model, config=Config(), t_end=None, *, devices=None, reverse=
         return over_batch(one, params, None)(params, t_save)
 
     return split_over_devices(run, devices)
+
+
+def saved_at(record, t_save):
+    """Values at every save time all equal to one step's `record` (the start of a sweep)."""
+    return interpolate(jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), record), t_save)[0]
+
+
+def fill_passed(values, reached, ys, t_save):
+    """`values` at the save times not `reached` before, filled in where the records `ys` pass
+    them (`interpolate`); returns (values, reached)."""
+    now_values, now = interpolate(ys, t_save)
+    new = now & ~reached
+    values = {k: jnp.where(jnp.reshape(new, (-1,) + (1,) * (v.ndim - 1)), now_values[k], v)
+              for k, v in values.items()}
+    return values, reached | now
 
 
 def interpolate(ys, t_save, reached_before=None):

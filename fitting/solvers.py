@@ -35,16 +35,19 @@ def _resume(state, x0):
     return state, x, list(state.get("history", [])), int(state.get("iteration", 0))
 
 
-def predicted_chi2(r, J, dof):
-    """What an undamped Gauss–Newton step would lower χ² by, in units of the estimated noise.
+def predicted_chi2(r, J, dof=None):
+    """What an undamped Gauss–Newton step would lower χ² = ‖r‖² by, in χ² units.
 
-    Δχ² = 2·½gᵀ(JᵀJ)⁺g / s² with g = Jᵀr and s² = ‖r‖²/dof: below a fraction of one, the
-    quadratic model puts the optimum well inside one standard error of the current point.
+    Δχ² = −gᵀδ with g = Jᵀr and δ the Gauss–Newton step (JᵀJ δ = −g): the decrease of ‖r‖² that
+    the linear model predicts, 2 × that of the cost ½‖r‖². The residuals are already weighted
+    by the error model's σ, so this is on an absolute scale: below a fraction of one, the
+    optimum lies well inside one standard error of the current point whatever χ²/n is. (It
+    used to be divided by s² = ‖r‖²/dof, which made the gate 9× looser at χ²/n ≈ 9 than at 1,
+    exactly where the fit is worst.) `dof` is accepted and ignored, for old callers.
     """
     g = J.T @ r
     step = np.linalg.lstsq(J, -r, rcond=None)[0]
-    cost = 0.5 * float(r @ r)
-    return float(-g @ step) * max(dof, 1) / max(2.0 * cost, 1e-300) if cost > 0 else 0.0
+    return max(float(-g @ step), 0.0)
 
 
 def _residuals(objective, X):
@@ -60,9 +63,9 @@ class LevenbergMarquardt:
     """Levenberg–Marquardt with Marquardt's diagonal scaling.
 
     Outcomes (`info["outcome"]`):
-    - `"converged"`: the Gauss–Newton model predicts that no step lowers χ² by more than
-      `chi2_tol` (in units of the estimated noise, `predicted_chi2`): the gradient is small
-      in the metric of the parameters' uncertainty.
+    - `"converged"`: the Gauss–Newton model predicts that no step lowers χ² = ‖r‖² by more
+      than `chi2_tol` (absolute χ² units of the σ-weighted residuals, `predicted_chi2`): the
+      gradient is small in the metric of the parameters' uncertainty.
     - `"stalled"`: no damped step lowers the loss (or steps stop making progress: an accepted
       step lowers the cost by less than `ftol`·cost, or moves every component by less than
       `xtol`) while the gradient is not small: a local minimum of a rough loss, a ridge, or a
@@ -76,8 +79,7 @@ class LevenbergMarquardt:
     and every sensitivity vanishes. `damping` is the initial λ. `trials` damped steps, λ·4^j,
     are tried in one batched evaluation (`objective.residuals_many`), the lowest cost kept: on
     an accelerator p + 1 cost as much as one; on a CPU every run costs, and one at a time (the
-    default) is cheaper. The noise's degrees of freedom are `objective.dof` (the number of
-    residuals minus unknowns when it has none).
+    default) is cheaper.
     """
 
     max_iter: int = 30
@@ -101,7 +103,6 @@ class LevenbergMarquardt:
         lam = float(state.get("damping", self.damping))
         width = self.trials if hasattr(objective, "residuals_many") else 1  # damped steps per evaluation
         r, J = objective.residuals_and_jacobian(x)
-        dof = getattr(objective, "dof", r.size - x.size)
         cost = 0.5 * float(r @ r)
         if not history:
             history.append(cost)
@@ -113,7 +114,7 @@ class LevenbergMarquardt:
                 outcome = "failed"
                 message = "stopped: the simulation fails at or on both sides of the current point (non-finite Jacobian)"
                 break
-            predicted = predicted_chi2(r, J, dof)
+            predicted = predicted_chi2(r, J)
             if predicted <= self.chi2_tol:
                 outcome, message = "converged", f"converged (a Gauss–Newton step would lower χ² by {predicted:.2g})"
                 break
@@ -149,7 +150,7 @@ class LevenbergMarquardt:
                 _print(iteration, cost, f"  λ {lam:.1e}  max|step| {np.max(np.abs(step)):.2e}")
             r, J = objective.residuals_and_jacobian(x)
             if decrease <= self.ftol * cost or np.max(np.abs(step)) <= self.xtol:
-                predicted = predicted_chi2(r, J, dof) if np.all(np.isfinite(J)) else np.inf
+                predicted = predicted_chi2(r, J) if np.all(np.isfinite(J)) else np.inf
                 if predicted > self.chi2_tol:
                     outcome = "stalled"
                     message = (f"stalled: the last step lowered the loss by {decrease:.3g} only, but a "

@@ -90,13 +90,14 @@ def test_residuals_mask_padding_and_append_priors():
 
 
 class Rise:
-    """Residuals of A(1 − exp(−t/T)) against noisy samples, x = (ln A, ln T)."""
+    """Residuals of A(1 − exp(−t/T)) against noisy samples, weighted by the noise's σ as the
+    fit's residuals are (the solvers' convergence gate is in χ² units), x = (ln A, ln T)."""
 
     def __init__(self, noise=0.05, n=40):
         rng = np.random.default_rng(0)
         self.t = np.linspace(0.0, 10.0, n)
         self.y = 5.0 * (1 - np.exp(-self.t / 2.0)) + noise * rng.standard_normal(self.t.size)
-        self.f = jax.jit(lambda x: jnp.exp(x[0]) * (1 - jnp.exp(-self.t / jnp.exp(x[1]))) - self.y)
+        self.f = jax.jit(lambda x: (jnp.exp(x[0]) * (1 - jnp.exp(-self.t / jnp.exp(x[1]))) - self.y) / noise)
 
     def residuals(self, x):
         return np.asarray(self.f(jnp.asarray(x)))

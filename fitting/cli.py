@@ -17,7 +17,13 @@
 Every option and the data are checked before the output folder is created. Exit status 2 for
 bad options or data (one line naming the problem), 3 if the best fit stalled (no step lowers the
 loss while the gradient is not small: not an optimum), 1 if it failed otherwise or ran out of
-iterations, 130 on Ctrl-C (the last state stays in `DIR/fit_state.json` for `--resume`).
+iterations, 4 if it converged but failed one of its own checks (`FitResult.checks`: standard
+errors unavailable, an interval end not established, a value outside its interval, a lower
+loss still found after the restarts; or, with `--posterior`, R-hat, bulk ESS, divergences or
+an exhausted step budget), 130 on Ctrl-C (the last state stays in `DIR/fit_state.json` for
+`--resume`). With `--random-effects`, a population fit that did not converge sets 3 (stalled)
+or 1 (otherwise). The first non-zero status of the fit, the population and the posterior is
+the command's.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ STATE_FILE = "fit_state.json"
 RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
                   "n_free", "bond_width", "solver", "starts", "polish")
 EXIT_STALLED = 3
+EXIT_CHECKS = 4  # converged, but a check of the result failed (`FitResult.checks`, `PosteriorResult.checks`)
 DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
 
 
@@ -164,10 +171,19 @@ def run_fit(args, problem, state, out):
     return result
 
 
-def _interval_text(lo, hi, opened):
-    lo_text = f"<{lo:.4g}" if opened[0] else f"{lo:.4g}"
-    hi_text = f">{hi:.4g}" if opened[1] else f"{hi:.4g}"
+# How a table marks an interval end that is not closed (`fitting.intervals.END_REASONS`).
+END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)"}
+
+
+def _interval_text(lo, hi, opened, ends=None):
+    ends = ends or tuple("bound" if o else "closed" for o in opened)
+    lo_text = ("<" if ends[0] == "bound" else "") + f"{lo:.4g}" + END_MARKS.get(ends[0], "?")
+    hi_text = (">" if ends[1] == "bound" else "") + f"{hi:.4g}" + END_MARKS.get(ends[1], "?")
     return f"[{lo_text}, {hi_text}]"
+
+
+def _se_text(se):
+    return f"{'n/a':>10}" if se is None else f"{se:10.3g}"
 
 
 def format_result(result, truth=None):
@@ -179,23 +195,43 @@ def format_result(result, truth=None):
     for n in result.names:
         row = f"{n:>18} {result.values[n]:11.5g}"
         if has:
-            row += f" {_interval_text(*result.intervals[n], result.intervals_open[n]):>26}"
+            row += f" {_interval_text(*result.intervals[n], result.intervals_open[n], result.interval_ends.get(n)):>26}"
         flag = "!" if n in result.std_error_flags else " "
-        row += f" {result.std_errors[n]:10.3g}{flag}"
+        row += f" {_se_text(result.std_errors[n])}{flag}"
         if truth:
             row += f" {truth.get(n, float('nan')):10.5g}"
         lines.append(row)
     for n, c in result.combinations.items():
-        row = f"{n:>18} {c['value']:11.5g} {_interval_text(*c['interval'], c['open']):>26}"
+        row = f"{n:>18} {c['value']:11.5g} {_interval_text(*c['interval'], c['open'], c.get('ends')):>26}"
         lines.append(row + f" {'':11} {c['unit']} (the identifiable combination)")
     if has:
         lines.append("intervals: Δχ² ≤ 3.84 on the profile likelihood; < or > marks an end open to the search box"
                      + ("; ! the standard error disagrees with the profile by more than 2×" if result.std_error_flags
                         else ""))
+        if any(e not in ("closed", "bound") for ends in result.interval_ends.values() for e in ends):
+            lines.append("ends not established: (p) the walk ran out of points below the level, (f) a re-fit's "
+                         "simulation failed, (u) the re-fit that crossed the level did not converge")
+    if result.std_error_reason:
+        lines.append(f"std errors n/a: {result.std_error_reason}")
+    if result.one_sided:
+        lines.append("covariance Jacobian one-sided (a perturbed run failed on the other side) in "
+                     + ", ".join(f"{k} ({m} entries)" for k, m in result.one_sided.items()))
+    ident = result.identifiability
+    if ident and ident["poorly_determined"]:
+        for d in ident["poorly_determined"]:
+            se = "inf" if d["se"] is None else f"{d['se']:.3g}"
+            lines.append("poorly determined direction (fit units): "
+                         + " ".join(f"{w:+.2f}·{k}" for k, w in d["direction"].items() if abs(w) >= 0.05)
+                         + f", SE {se} (Fisher eigenvalue {d['eigenvalue']:.3g}, condition "
+                         + ("inf" if ident["condition"] is None else f"{ident['condition']:.3g}") + ")")
+    if result.restarts:
+        lines.append(f"restarts: {result.restarts} (a profile found a lower loss; the fit went on from there)")
     n_conv = sum(o["outcome"] == "converged" for o in result.optima)
     lines.append(f"loss {result.loss:.6g} ({result.outcome}: {result.message}); {len(result.starts)} starts, "
                  f"{len(result.optima)} polished ({n_conv} converged), losses "
                  + ", ".join(f"{o['loss']:.6g}" for o in result.optima) + f"; {result.wall_time:.0f} s")
+    for check, text in result.checks.items():
+        lines.append(f"CHECK FAILED ({check}): {text}")
     if len(result.names) > 1:
         c = np.asarray(result.correlation)
         pairs = [f"{a}–{b} {c[i, j]:+.2f}" for i, a in enumerate(result.names)
@@ -205,8 +241,18 @@ def format_result(result, truth=None):
 
 
 def exit_status(result):
-    """0 converged, 3 stalled (not an optimum), 1 otherwise (failed, out of iterations)."""
-    return {"converged": 0, "stalled": EXIT_STALLED}.get(result.outcome, EXIT_FAILED)
+    """0 converged, 4 converged but a check failed (`FitResult.checks`), 3 stalled (not an
+    optimum), 1 otherwise (failed, out of iterations, an unknown outcome)."""
+    if result.outcome == "converged":
+        return EXIT_CHECKS if getattr(result, "checks", None) else 0
+    return EXIT_STALLED if result.outcome == "stalled" else EXIT_FAILED
+
+
+def population_status(population):
+    """0 converged, 3 a stalled PNLS, 1 otherwise (failed, rounds or ω step not converged)."""
+    if population.converged:
+        return 0
+    return EXIT_STALLED if population.outcome == "stalled" else EXIT_FAILED
 
 
 def _interrupted(command, out):
@@ -264,7 +310,8 @@ def run_posterior(args, problem, result, out):
     for name in problem.free:
         s, (lo, hi) = post.summary[name], post.intervals[name]
         prof = result.intervals.get(name)
-        prof_text = "" if prof is None else f"[{prof[0]:.4g}, {prof[1]:.4g}]"
+        prof_text = "" if prof is None else _interval_text(*prof, result.intervals_open.get(name, (False, False)),
+                                                            result.interval_ends.get(name))
         print(f"{name:>18} {s['mean']:11.5g} {f'[{lo:.4g}, {hi:.4g}]':>26} {prof_text:>26} "
               f"{s['r_hat']:6.3f} {s['ess_bulk']:6.0f}")
     print(f"{post.gradients} gradients in {post.wall_time:.0f} s ({post.seconds_per_batch:.2f} s per batch of "
@@ -294,10 +341,14 @@ def _cmd_fit(args):
         if getattr(args, "random_effects", None):
             population = run_population(args, problem, result, out)
             print(f"wrote {out / 'population.json'}, population.png")
-            if population.outcome == "failed":
-                status = EXIT_FAILED
+            if not population.converged:
+                print(f"population fit not converged ({population.outcome}): {population.message}", flush=True)
+            status = status or population_status(population)
         if getattr(args, "posterior", False):
-            run_posterior(args, problem, result, out)
+            post = run_posterior(args, problem, result, out)
+            for check, text in post.checks.items():
+                print(f"CHECK FAILED (posterior {check}): {text}", flush=True)
+            status = status or (EXIT_CHECKS if post.checks else 0)
         return status
 
     return _guarded("fit", args, work)

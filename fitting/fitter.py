@@ -9,9 +9,15 @@ Steps:
 3. Gauss–Newton uncertainty at the best optimum: covariance s²(JᵀJ)⁻¹ of all unknowns (J from
    the Jacobian strategy's covariance rule: central differences of ±10 % by default, the mean of
    the forward differences at +10 % and −10 %, so no extra compilation), with s² = Σr²/(n − p),
-   mapped to interface units; the onsets are marginalised;
+   mapped to interface units; the onsets are marginalised. Not reported (None, with the
+   reason) where J is not finite or JᵀJ is ill-conditioned (`covariance_check`); the
+   eigen-spectrum of JᵀJ names the poorly determined directions (`identifiability`);
 4. 95 % profile-likelihood intervals (`fitting.intervals.Profiles`), the default intervals,
-   with the standard errors flagged where they disagree.
+   with the standard errors flagged where they disagree. Where a profile finds a lower loss,
+   the local solver goes on from there and the intervals are redone (`fit`'s `restarts`), so
+   a reported value lies inside its own interval.
+
+A result that fails one of these checks lists it in `FitResult.checks`.
 
 `fitting.intervals` (profiles) and `fitting.search` (the global search) build on `Objective`.
 """
@@ -56,6 +62,7 @@ class Objective:
         self.batch = problem.n_free + 1
         self._programs, self._compiled = {}, {}
         self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)
+        self.one_sided = {}  # of the last covariance Jacobian (`residuals_and_jacobian`)
         t_grid, p = self.t_grid, problem.n_free
 
         def chain(x, a, da):
@@ -168,12 +175,23 @@ class Objective:
         leaves NaN in the entries of its density; those are averaged over the steps that did not
         fail, and a one-sided difference that failed is replaced by the difference on the other
         side (−h), so one failing neighbour does not blind the fit. Entries that fail on both
-        sides stay NaN.
+        sides stay NaN. For the covariance (central differences, +h and −h), an entry whose one
+        side failed is the other side's one-sided difference: that is said (printed) and
+        recorded in `one_sided`, {column: entries}, which `fit` hands to `FitResult.one_sided`.
         """
         jacobian = self.jacobian_at
         steps = self.problem.jacobian.steps(covariance)
         outs = [jacobian(x, h) for h in steps]
-        J = _finite_mean([np.asarray(J) for _, J in outs])
+        Js = [np.asarray(J) for _, J in outs]
+        J = _finite_mean(Js)
+        if covariance:
+            n_ok = np.sum(np.isfinite(np.stack(Js)), axis=0)
+            columns = np.sum((n_ok > 0) & (n_ok < len(Js)), axis=0)
+            self.one_sided = {int(k): int(c) for k, c in enumerate(columns) if c > 0}
+            if self.one_sided:
+                print(f"  a perturbed simulation failed (status {int(np.max(self.status))}): "
+                      f"{int(columns.sum())} covariance Jacobian entries are one-sided differences "
+                      f"(columns {sorted(self.one_sided)})", flush=True)
         mirrored = [-h for h in steps if -h not in steps]
         if mirrored and not np.all(np.isfinite(J)):
             n_bad, failed = int(np.sum(~np.isfinite(J))), int(np.max(self.status))
@@ -229,7 +247,10 @@ class FitResult:
 
     **Fields:**
     - `names`: the free parameters; `values`, `std_errors`: {name: value} (std_errors from the
-      Gauss–Newton covariance with the estimated residual variance).
+      Gauss–Newton covariance with the estimated residual variance; None for every name, with
+      the reason in `std_error_reason`, where the covariance is not finite or JᵀJ is
+      ill-conditioned, `covariance_check`); `one_sided`: {unknown: entries} of the covariance
+      Jacobian that are one-sided differences (a perturbed run failed on the other side).
     - `covariance`, `correlation`: (p, p) arrays in the order of `names` (onsets marginalised).
     - `onsets`, `onset_errors`: {cell_id: s} time of first contact on each curve's own clock.
     - `loss`: final cost ½Σr²; `loss_history`: the cost after each accepted iteration of the
@@ -249,6 +270,17 @@ class FitResult:
       ({"s0*sigma_prot_max": {"value", "interval", "open", "unit"}}); `profiles`: {name:
       {"values", "delta_chi2"}}; `std_error_flags`: the names whose Gauss–Newton interval
       (±1.96 standard errors) differs from the profile interval by more than 2× in width.
+    - `interval_ends`: {name: (lo, hi)} why each end is where it is: "closed" (Δχ² crossed the
+      level), "bound" (open to the search box), "points" (the walk ran out of points before
+      the level), "failed" (a re-fit's simulation failed), "unconverged" (the re-fit that
+      crossed the level did not converge): only the first two are established.
+    - `restarts`: how often the fit went on from a lower point that a profile found (`fit`).
+    - `identifiability`: the Gauss–Newton Fisher matrix F = JᵀJ of the free parameters (fit
+      units, onsets marginalised) at the optimum: {"eigenvalues", "condition",
+      "poorly_determined": [{"direction": {name: weight}, "eigenvalue", "se"}]} (`identifiability`).
+    - `checks`: {check: message} of every check the result failed ("std_errors", "intervals",
+      "optimum"); empty when it passed them all. The CLI's exit status is 4 when a converged
+      fit fails one.
     - `x`, `covariance_x`: the optimum and its Gauss–Newton covariance in fit units (onsets included).
     - `compile_seconds`, `run_seconds`: of `wall_time`, the seconds spent compiling the
       simulator's programs and running them (`Objective.program`); the rest is the solvers,
@@ -292,6 +324,13 @@ class FitResult:
     run_seconds: float = 0.0
     model_time: np.ndarray | None = dataclasses.field(default=None, repr=False)
     model_curves: np.ndarray | None = dataclasses.field(default=None, repr=False)
+    std_error_reason: str | None = None
+    one_sided: dict = dataclasses.field(default_factory=dict)
+    interval_ends: dict = dataclasses.field(default_factory=dict)
+    restarts: int = 0
+    identifiability: dict | None = None
+    checks: dict = dataclasses.field(default_factory=dict)
+    lower_point: dict | None = dataclasses.field(default=None, repr=False)
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
@@ -303,12 +342,14 @@ class FitResult:
             "values": self.values,
             "intervals": {k: [_json_float(v) for v in vs] for k, vs in self.intervals.items()},
             "intervals_open": {k: list(v) for k, v in self.intervals_open.items()},
-            "combinations": self.combinations, "std_errors": self.std_errors,
+            "interval_ends": {k: list(v) for k, v in self.interval_ends.items()}, "checks": self.checks,
+            "combinations": self.combinations, "std_errors": _json_floats(self.std_errors),
+            "std_error_reason": self.std_error_reason,
             "std_error_flags": list(self.std_error_flags),
             "covariance": np.asarray(self.covariance).tolist(), "loss": self.loss,
             "iterations": self.iterations, "converged": self.converged, "outcome": self.outcome,
             "names": list(self.names), "correlation": np.asarray(self.correlation).tolist(),
-            "onsets_s": self.onsets, "onset_errors_s": self.onset_errors,
+            "onsets_s": self.onsets, "onset_errors_s": _json_floats(self.onset_errors),
             "loss_history": self.loss_history, "message": self.message,
             "residual_variance": self.residual_variance, "n_data": self.n_data,
             "n_unknowns": self.n_unknowns, "log_likelihood": self.log_likelihood,
@@ -319,6 +360,8 @@ class FitResult:
             "compile_s": self.compile_seconds, "run_s": self.run_seconds,
             "model_time_s": None if self.model_time is None else np.asarray(self.model_time).tolist(),
             "model_curves": None if self.model_curves is None else np.asarray(self.model_curves).tolist(),
+            "covariance_one_sided": self.one_sided, "restarts": self.restarts,
+            "identifiability": self.identifiability, "lower_point": self.lower_point,
         }
 
     def save(self, path):
@@ -330,20 +373,30 @@ def _json_float(v):
     return None if v is None or not np.isfinite(v) else float(v)
 
 
+def _json_floats(d):
+    return {k: _json_float(v) for k, v in d.items()}
+
+
 def _from_json_float(v):
     return float("nan") if v is None else float(v)
 
 
 def load_result(path) -> FitResult:
-    """A `FitResult` from a `fit.json` written by `FitResult.save` (or the CLI)."""
+    """A `FitResult` from a `fit.json` written by `FitResult.save` (or the CLI).
+
+    A file without an `outcome` (written before outcomes, or edited) has outcome "unknown" and
+    is not converged, whatever its `converged` says: convergence is never assumed.
+    """
     with open(path) as f:
         d = json.load(f)
-    return FitResult(
+    outcome = d.get("outcome") or "unknown"
+    d["converged"] = bool(d.get("converged")) and outcome == "converged"
+    result = FitResult(
         tuple(d["names"]), d["values"], d["std_errors"], np.asarray(d["covariance"]),
         np.asarray(d["correlation"]), d["onsets_s"], d["onset_errors_s"], d["loss"],
         d["loss_history"], d["iterations"], d["converged"], d["message"], d["residual_variance"],
         d["n_data"], d["n_unknowns"], d["log_likelihood"], d["aic"], d["bic"], d["wall_time_s"],
-        d["method"], d["max_steps"], np.asarray(d["x"]), d.get("outcome", "converged"),
+        d["method"], d["max_steps"], np.asarray(d["x"]), outcome,
         d.get("starts", []), d.get("optima", []),
         {k: tuple(_from_json_float(v) for v in vs) for k, vs in d.get("intervals", {}).items()},
         {k: tuple(v) for k, v in d.get("intervals_open", {}).items()}, d.get("combinations", {}),
@@ -353,6 +406,11 @@ def load_result(path) -> FitResult:
         None if d.get("model_time_s") is None else np.asarray(d["model_time_s"]),
         None if d.get("model_curves") is None else np.asarray(d["model_curves"]),
     )
+    return dataclasses.replace(
+        result, std_error_reason=d.get("std_error_reason"), one_sided=d.get("covariance_one_sided", {}),
+        interval_ends={k: tuple(v) for k, v in d.get("interval_ends", {}).items()},
+        restarts=int(d.get("restarts", 0)), identifiability=d.get("identifiability"),
+        checks=d.get("checks", {}), lower_point=d.get("lower_point"))
 
 
 def prepare(problem: FitProblem, max_steps=None, scale=1.0):
@@ -366,7 +424,7 @@ def prepare(problem: FitProblem, max_steps=None, scale=1.0):
 
 
 def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), intervals=Profiles(), *,
-        state=None, callback=None, progress=True, max_steps=None) -> FitResult:
+        state=None, callback=None, progress=True, max_steps=None, restarts=3) -> FitResult:
     """Fit the free parameters and the curve onsets of `problem`: global search, polish, intervals.
 
     **Arguments:**
@@ -380,8 +438,13 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
       (a JSON-ready dict: the screening, the polished starts, the running solver's state).
     - `progress`: print the stages and iterations.
     - `max_steps`: override the automatic step budget.
+    - `restarts`: where a profile finds a loss lower than the fit's by more than 0.1 in χ²
+      (`fitting.intervals.RESTART_CHI2`), the local solver goes on from that point with every
+      unknown free and the intervals are redone, at most this often (`FitResult.restarts`);
+      a lower point still found after the last is a failed check (`FitResult.checks`).
 
-    **Returns:** a `FitResult`; its `outcome` is that of the best polished start.
+    **Returns:** a `FitResult`; its `outcome` is that of the best polished start (or of the
+    last restart).
     """
     t0 = time.perf_counter()
     state = dict(state or {})
@@ -434,19 +497,45 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     x = np.asarray(best["x"])
     info = {"history": best["history"], "iterations": best["iterations"], "outcome": best["outcome"],
             "converged": best["outcome"] == "converged", "message": best["message"]}
-    info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
-    curves = np.asarray(objective.areas(x[None, :problem.n_free])[0])
-    result = dataclasses.replace(
-        _result(problem, x, info, type(solver).__name__, objective.max_steps, 0.0),
-        model_time=np.asarray(objective.t_grid), model_curves=curves,
-        starts=[{"values": problem.values(jnp.asarray(xi)), "loss": _json_float(li)}
-                for xi, li in zip(screening.x, screening.loss)],
-        optima=[{"start": o["start"], "values": problem.values(jnp.asarray(o["x"])), "loss": o["loss"],
-                 "outcome": o["outcome"], "iterations": o["iterations"]} for o in polished])
-    if intervals is not None:
-        result = intervals.attach(problem, result, objective, search_box(problem, search.spread), progress)
-    return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0),
+    starts = [{"values": problem.values(jnp.asarray(xi)), "loss": _json_float(li)}
+              for xi, li in zip(screening.x, screening.loss)]
+    optima = [{"start": o["start"], "values": problem.values(jnp.asarray(o["x"])), "loss": o["loss"],
+               "outcome": o["outcome"], "iterations": o["iterations"]} for o in polished]
+    box = search_box(problem, search.spread)
+    for restart in range(restarts + 1):
+        result = _finish(problem, objective, x, info, type(solver).__name__, starts, optima)
+        if intervals is not None:
+            result = intervals.attach(problem, result, objective, box, progress)
+        lower = result.lower_point
+        if lower is None:
+            break
+        if restart == restarts:  # the bound: say so rather than go on
+            result = dataclasses.replace(result, checks={**result.checks, "optimum": (
+                f"after {restarts} restarts a profile still finds a lower loss ({lower['loss']:.6g} < "
+                f"{result.loss:.6g}): the values are not at the optimum")})
+            break
+        # A profile met a lower loss: the local solver goes on from there, every unknown free,
+        # and the intervals are redone around the new optimum.
+        say(f"a profile found a lower loss ({lower['loss']:.6g} < {result.loss:.6g}): local fit from that "
+            f"point (restart {restart + 1}/{restarts})", flush=True)
+        x, info = solver.run(objective, np.asarray(lower["x"], float), progress=progress)
+        info = {**info, "converged": info["outcome"] == "converged",
+                "message": info["message"] + f" (restart {restart + 1} from a lower profile point)"}
+        x = np.asarray(x)
+    return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0), restarts=restart,
                                compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds)
+
+
+def _finish(problem, objective, x, info, method, starts, optima):
+    """The `FitResult` at the optimum x: the covariance Jacobian (and which of its entries are
+    one-sided), the Gauss–Newton errors, the identifiability spectrum and the fitted curves."""
+    info = dict(info)
+    info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
+    info["one_sided"] = dict(objective.one_sided)
+    curves = np.asarray(objective.areas(np.asarray(x)[None, :problem.n_free])[0])
+    return dataclasses.replace(_result(problem, x, info, method, objective.max_steps, 0.0),
+                               model_time=np.asarray(objective.t_grid), model_curves=curves, starts=starts,
+                               optima=optima)
 
 
 def _distinct_best(screening, k):
@@ -462,6 +551,61 @@ def _distinct_best(screening, k):
     return picks
 
 
+RCOND_MIN = 1e-12  # below it (of the equilibrated JᵀJ) the Gauss–Newton covariance is not reported
+CONDITION_MAX = 1e8  # a Fisher eigenvalue this far below the largest is a poorly determined direction
+SE_MAX = 1.0  # so is one whose standard error exceeds 1 fit unit (a factor e in a log parameter)
+
+
+def covariance_check(J):
+    """None if (JᵀJ)⁻¹ can be trusted, else the reason it cannot: a non-finite Jacobian, a
+    column that does not move the residuals, or a reciprocal condition number of JᵀJ below
+    `RCOND_MIN` (after scaling its diagonal to 1, so that the units of the unknowns, log units
+    or seconds, do not matter)."""
+    if not np.all(np.isfinite(J)):
+        return (f"the covariance Jacobian is not finite ({int(np.sum(~np.isfinite(J)))} entries: simulations "
+                "failed on both sides of the optimum)")
+    H = J.T @ J
+    d = np.diag(H)
+    if np.any(d <= 0):
+        return f"unknowns {np.flatnonzero(d <= 0).tolist()} do not move the residuals (JᵀJ singular)"
+    scaled = H / np.sqrt(d[:, None] * d[None, :])
+    w = np.linalg.eigvalsh(scaled)
+    rcond = max(float(w[0]), 0.0) / float(w[-1])
+    if rcond < RCOND_MIN:
+        return (f"JᵀJ is ill-conditioned (reciprocal condition number {rcond:.1e} < {RCOND_MIN:g}): some "
+                "combination of the unknowns is not determined by the data")
+    return None
+
+
+def identifiability(problem, J, s2):
+    """The eigen-spectrum of the Gauss–Newton Fisher matrix of the free parameters at the optimum.
+
+    F = JᵀJ (the residuals are σ-weighted), in fit units, with the onsets marginalised (the
+    Schur complement F_pp − F_po F_oo⁺ F_op, whose inverse is the parameters' block of
+    (JᵀJ)⁻¹). A direction v (unit eigenvector, eigenvalue λ) is poorly determined where
+    λ < λ_max/`CONDITION_MAX` or its standard error √(s²/λ) exceeds `SE_MAX` (as `std_errors`,
+    with the residual variance s²). **Returns** {"eigenvalues" (ascending), "condition",
+    "poorly_determined": [{"direction": {name: weight}, "eigenvalue", "se"}]}, or None for a
+    non-finite J.
+    """
+    if not np.all(np.isfinite(J)):
+        return None
+    q = problem.n_free
+    H = J.T @ J
+    F = H[:q, :q] - H[:q, q:] @ np.linalg.pinv(H[q:, q:]) @ H[q:, :q] if H.shape[0] > q else H
+    lam, V = np.linalg.eigh(0.5 * (F + F.T))
+    top = float(lam[-1])
+    condition = top / float(lam[0]) if lam[0] > 0 else math.inf
+    poor = []
+    for k in range(q):
+        se = math.sqrt(s2 / lam[k]) if lam[k] > 0 else math.inf
+        if lam[k] <= top / CONDITION_MAX or se > SE_MAX:
+            v = V[:, k] * np.sign(V[np.argmax(np.abs(V[:, k])), k])  # largest weight positive
+            poor.append({"direction": {n: float(w) for n, w in zip(problem.free, v)},
+                         "eigenvalue": float(lam[k]), "se": _json_float(se)})
+    return {"eigenvalues": lam.tolist(), "condition": _json_float(condition), "poorly_determined": poor}
+
+
 def _result(problem, x, info, method, max_steps, wall):
     r, J = np.asarray(info["residuals"]), np.asarray(info["jacobian"])
     mask = problem.data_mask()
@@ -469,28 +613,41 @@ def _result(problem, x, info, method, max_steps, wall):
     rss = float(np.sum(r[mask] ** 2))
     dof = max(n - p, 1)
     s2 = rss / dof
-    try:
-        cov_x = s2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:  # not identifiable at all: say so with infinite errors
-        cov_x = np.full((p, p), np.inf)
     q = problem.n_free
-    d = problem.value_jacobian(x)
-    cov = d[:, None] * cov_x[:q, :q] * d[None, :]
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    corr = cov / np.where(se[:, None] * se[None, :] > 0, se[:, None] * se[None, :], 1.0)
-    onset_se = np.sqrt(np.maximum(np.diag(cov_x)[q:], 0.0))
+    reason = covariance_check(J)
+    cov_x = None
+    if reason is None:
+        cov_x = s2 * np.linalg.inv(J.T @ J)
+        if not (np.all(np.isfinite(cov_x)) and np.all(np.diag(cov_x) > 0)):
+            reason, cov_x = "the Gauss–Newton covariance has non-finite or non-positive variances", None
+    checks = {}
+    if reason is None:
+        d = problem.value_jacobian(x)
+        cov = d[:, None] * cov_x[:q, :q] * d[None, :]
+        se = np.sqrt(np.diag(cov))
+        corr = cov / (se[:, None] * se[None, :])
+        std_errors = dict(zip(problem.free, se.tolist()))
+        onset_se = np.sqrt(np.diag(cov_x)[q:]).tolist()
+    else:  # not numbers: unavailable, and why
+        cov = corr = np.full((q, q), np.nan)
+        std_errors = dict.fromkeys(problem.free)
+        onset_se = [None] * (p - q)
+        checks["std_errors"] = f"standard errors unavailable: {reason}"
     # Gaussian likelihood with σ_i = s·σ_obs,i and s² at its maximum-likelihood value RSS/n.
     log_sigma = float(np.sum(np.log(problem.data_sigma())))
     loglik = -0.5 * n * (math.log(2 * math.pi * rss / n) + 1.0) - log_sigma
     k = p + 1
     ids = [c.cell_id for c in problem.curves]
+    names = list(problem.free) + ids
     return FitResult(
-        names=problem.free, values=problem.values(x), std_errors=dict(zip(problem.free, se.tolist())),
+        names=problem.free, values=problem.values(x), std_errors=std_errors,
         covariance=cov, correlation=corr, onsets=dict(zip(ids, x[q:].tolist())),
-        onset_errors=dict(zip(ids, onset_se.tolist())), loss=float(0.5 * r @ r),
+        onset_errors=dict(zip(ids, onset_se)), loss=float(0.5 * r @ r),
         loss_history=[float(h) for h in info["history"]], iterations=int(info["iterations"]),
         converged=bool(info["converged"]), message=info["message"], residual_variance=s2, n_data=n,
         n_unknowns=p, log_likelihood=float(loglik), aic=float(2 * k - 2 * loglik),
         bic=float(k * math.log(n) - 2 * loglik), wall_time=float(wall), method=method,
         max_steps=int(max_steps), x=np.asarray(x), outcome=info["outcome"], covariance_x=cov_x,
+        std_error_reason=reason, one_sided={names[c]: m for c, m in info.get("one_sided", {}).items()},
+        identifiability=identifiability(problem, J, s2), checks=checks,
     )

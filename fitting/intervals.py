@@ -12,6 +12,12 @@ re-fit every other unknown, onsets included, with θ pinned, and take the 95 % i
 - `profile_walk`, `walk_side`: the adaptive walk from the optimum outwards (the step doubles where
   the profile is flat), ending on each side once Δχ² passes the level or at the search box (open);
   where the profile is not regular.
+
+Each point is a re-fit; only a converged one (or one whose remaining Gauss–Newton decrease is
+below the solver's tolerance) may define the profile: one that ran out of iterations is
+continued (`Profiles.continue_iter`), and an end whose crossing rests on a re-fit that still did
+not converge is "unconverged", not established. Every end says why it is where it is
+(`Profile.ends`: "closed", "bound", "points", "failed", "unconverged").
 - `Profiles`: the strategy `fitting.fit` uses by default: every free parameter and the
   identifiable combination s0·σ_prot,max (the protrusive force per unit length of contact line,
   µm·Pa = µN/m, which the paper holds fixed in Fig 5D).
@@ -26,12 +32,19 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .solvers import LevenbergMarquardt
+from .solvers import LevenbergMarquardt, predicted_chi2
 
 __all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "locate_end", "profile_likelihood", "profile_path",
            "profile_walk", "walk_side"]
 
 LEVEL_95 = 3.84  # χ²₁ 95 % quantile
+REFIT_CHI2 = 0.1  # a re-fit whose predicted remaining decrease of χ² is below this may define a point
+RESTART_CHI2 = 0.1  # a profile point this much lower in χ² = 2·loss than the fit: not the optimum
+# Why an interval's end is where it is; only the first two are established.
+END_REASONS = {"closed": "Δχ² crossed the level", "bound": "open to the search box",
+               "points": "the walk ran out of points below the level", "failed": "a re-fit's simulation failed",
+               "unconverged": "the re-fit that crossed the level did not converge"}
+ESTABLISHED = ("closed", "bound")
 # Identifiable combinations, as products of free parameters: name → (factors, unit).
 COMBINATIONS = {"s0*sigma_prot_max": (("s0", "sigma_prot_max"), "µN/m")}
 
@@ -112,10 +125,13 @@ class Pinned:
 class Profile:
     """A profile: Δχ²(value) = 2(loss − loss_min)/s² on `values` (interface units), its 95 % interval.
 
-    `open`: (lower, upper) True where Δχ² stays below the level up to the search box (or the
-    simulation failed first): the interval's end there is the last value reached, not a bound.
+    `ends`: (lower, upper) why each end is where it is (`END_REASONS`): "closed", "bound" (Δχ²
+    stayed below the level up to the search box), "points", "failed", "unconverged" (the end is
+    the last value reached or rests on an unconverged re-fit: not established). `open`: True
+    where an end is not "closed": the end there is the last value reached, not a bound.
     `fits` holds, for each value, the re-fitted free parameters. `lowest` is the lowest loss
-    met (below the fit's own when the fit had not reached the optimum).
+    met (below the fit's own when the fit had not reached the optimum), `lowest_x` its full
+    vector of unknowns (fit units).
     """
 
     name: str
@@ -125,14 +141,29 @@ class Profile:
     fits: tuple = ()
     open: tuple = (False, False)
     lowest: float = float("nan")
+    ends: tuple = ("closed", "closed")
+    lowest_x: np.ndarray | None = None
 
 
-def _refit(objective, weights, c, guess, solver):
-    """(cost, full optimum) of the re-fit with aᵀx pinned at c, started from `guess`."""
+def _refit(objective, weights, c, guess, solver, continue_iter=30):
+    """(cost, full optimum, ok) of the re-fit with aᵀx pinned at c, started from `guess`.
+
+    `ok`: the re-fit converged, or the Gauss–Newton model predicts it would lower χ² by no more
+    than `REFIT_CHI2` (0.1, the default solver's gate; a stricter solver's stall just above its
+    own tolerance is still usable): only such a point may define the profile. One that ran
+    out of iterations goes on once with `continue_iter` more (a `LevenbergMarquardt`, from its
+    last damping).
+    """
     pinned = Pinned(objective, weights, c)
     y, info = solver.run(pinned, pinned.reduce(guess), progress=False)
-    r = np.asarray(info["residuals"])
-    return 0.5 * float(r @ r), pinned.full(y)
+    if info["outcome"] == "max_iter" and continue_iter and isinstance(solver, LevenbergMarquardt):
+        more = dataclasses.replace(solver, max_iter=continue_iter, damping=info.get("damping", solver.damping))
+        y, info = more.run(pinned, y, progress=False)
+    r, J = np.asarray(info["residuals"]), np.asarray(info["jacobian"])
+    ok = info["outcome"] == "converged"
+    if not ok and np.all(np.isfinite(r)) and np.all(np.isfinite(J)):
+        ok = predicted_chi2(r, J) <= max(getattr(solver, "chi2_tol", REFIT_CHI2), REFIT_CHI2)
+    return 0.5 * float(r @ r), pinned.full(y), bool(ok)
 
 
 def _conditional_direction(covariance, w):
@@ -151,9 +182,11 @@ def _weights_vector(weights, n):
 
 
 def walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver, direction=None,
-              level=LEVEL_95, max_points=6, report=None):
+              level=LEVEL_95, max_points=6, report=None, continue_iter=30):
     """One side (`side` = ±1) of the adaptive walk of `profile_walk`, from the optimum `x_best`.
-    Returns ([(c, cost, x)], open)."""
+    Returns ([(c, cost, x, ok)], reason): "closed" once Δχ² passes the level at a converged
+    re-fit, "unconverged" where the re-fit that passed it did not converge, "bound" at `edge`,
+    "failed" where a re-fit's simulation failed, "points" after `max_points` (`END_REASONS`)."""
     c, x = float(_weights_vector(weights, x_best.size) @ x_best), x_best
     step, last_delta, points = float(step0), 0.0, []
     for _ in range(max_points):
@@ -161,22 +194,22 @@ def walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solv
         at_edge = side * (c_new - edge) >= 0
         c_new = edge if at_edge else c_new
         guess = x + (direction * (c_new - c) if direction is not None else 0.0)
-        cost, x_new = _refit(objective, weights, c_new, guess, solver)
+        cost, x_new, ok = _refit(objective, weights, c_new, guess, solver, continue_iter)
         if not np.isfinite(cost):
-            return points, True
+            return points, "failed"
         x, c = x_new, c_new
-        points.append((c, cost, x))
+        points.append((c, cost, x, ok))
         delta = 2.0 * (cost - loss_best) / s2
         if report is not None:
             report(c, cost, delta)
         if delta > level:
-            return points, False
+            return points, "closed" if ok else "unconverged"
         if at_edge:
-            return points, True
+            return points, "bound"
         if delta - last_delta < 0.5:
             step *= 2.0
         last_delta = delta
-    return points, True
+    return points, "points"
 
 
 def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, solver, covariance=None,
@@ -196,17 +229,17 @@ def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, s
     points = [(float(w @ x_best), float(loss_best), x_best)]
     opened = []
     for side, edge in ((1.0, c_hi), (-1.0, c_lo)):
-        found, is_open = walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver,
-                                   direction, level, max_points, report)
-        points += found
-        opened.append(is_open)
+        found, reason = walk_side(objective, x_best, loss_best, s2, weights, side, edge, step0, solver,
+                                  direction, level, max_points, report)
+        points += [p[:3] for p in found]
+        opened.append(reason != "closed")
     points.sort(key=lambda p: p[0])
     return (np.asarray([p[0] for p in points]), np.asarray([p[1] for p in points]), [p[2] for p in points],
             (opened[1], opened[0]))
 
 
 def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver, direction=None,
-               level=LEVEL_95, tol=0.1, max_points=4, report=None):
+               level=LEVEL_95, tol=0.1, max_points=4, report=None, continue_iter=30):
     """One end of the interval by root finding on √Δχ²(c) = √level (secant steps, warm starts).
 
     The first point is the Gauss–Newton prediction c_best ± √level·se; each next one is the
@@ -215,8 +248,9 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
     conditional mean `direction`. Done once a point's √Δχ² is within `tol` of √level: the end
     is then interpolated (or, a short way, extrapolated) linearly in √Δχ² from the two last
     points; open where the profile stays below the level at `edge`. Returns
-    ([(c, cost, x)], end, open), or None where the profile is not regular (a failed re-fit,
-    √Δχ² not rising outwards, no end within `max_points`): then walk it (`walk_side`).
+    ([(c, cost, x, ok)], end, open), or None where the profile is not regular (a failed or
+    unconverged re-fit, √Δχ² not rising outwards, no end within `max_points`): then walk it
+    (`walk_side`).
     """
     x_best = np.asarray(x_best, float)
     c_best = float(_weights_vector(weights, x_best.size) @ x_best)
@@ -228,10 +262,10 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         at_edge = side * (c - edge) >= 0
         c = edge if at_edge else c
         guess = x1 + (direction * (c - c1) if direction is not None else 0.0)
-        cost, x = _refit(objective, weights, c, guess, solver)
-        if not np.isfinite(cost):
+        cost, x, ok = _refit(objective, weights, c, guess, solver, continue_iter)
+        if not (np.isfinite(cost) and ok):
             return None
-        points.append((c, cost, x))
+        points.append((c, cost, x, ok))
         delta = 2.0 * (cost - loss_best) / s2
         if report is not None:
             report(c, cost, delta)
@@ -254,23 +288,25 @@ def crossing(c, delta, level=LEVEL_95):
     last point below and the first above, interpolated in √Δχ² (linear for a quadratic profile);
     NaN where the points do not cross."""
     c, delta = np.asarray(c, float), np.maximum(np.asarray(delta, float), 0.0)
-    i0 = int(np.nanargmin(delta))
     root = math.sqrt(level)
 
     def between(i, j):  # delta[i] <= level < delta[j]
         a, b = math.sqrt(delta[i]), math.sqrt(delta[j])
         return float(c[i] + (root - a) / (b - a) * (c[j] - c[i]))
 
-    lo = hi = float("nan")
-    for i in range(i0, 0, -1):
-        if delta[i - 1] > level >= delta[i]:
-            lo = between(i, i - 1)
-            break
-    for i in range(i0, len(c) - 1):
-        if delta[i + 1] > level >= delta[i]:
-            hi = between(i, i + 1)
-            break
+    j_lo, j_hi = _brackets(delta, level)
+    lo = between(j_lo + 1, j_lo) if j_lo is not None else float("nan")
+    hi = between(j_hi - 1, j_hi) if j_hi is not None else float("nan")
     return lo, hi
+
+
+def _brackets(delta, level):
+    """(j_lo, j_hi): the index of the first point above `level` on each side of the minimum of
+    `delta`, outwards (None where there is none): the points each end of `crossing` rests on."""
+    i0 = int(np.nanargmin(delta))
+    j_lo = next((i - 1 for i in range(i0, 0, -1) if delta[i - 1] > level >= delta[i]), None)
+    j_hi = next((i + 1 for i in range(i0, len(delta) - 1) if delta[i + 1] > level >= delta[i]), None)
+    return j_lo, j_hi
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +323,8 @@ class Profiles:
     - `locate`: find each end by root finding from the Gauss–Newton prediction (`locate_end`:
       2–3 re-fits per end where the profile is regular), and walk (`walk_side`) only where it
       is not; False: walk every side.
+    - `continue_iter`: iterations of the one continuation of a re-fit that ran out of them
+      (0: none); a re-fit that still did not converge does not establish an end.
     """
 
     level: float = LEVEL_95
@@ -295,6 +333,7 @@ class Profiles:
     solver: LevenbergMarquardt = LevenbergMarquardt(max_iter=6)
     names: tuple | None = None
     locate: bool = True
+    continue_iter: int = 30
 
     def targets(self, problem):
         """{name: ({index: weight}, to interface units, unit)} of what is profiled."""
@@ -328,66 +367,91 @@ class Profiles:
         s2, c_best = result.residual_variance, float(w @ x[:problem.n_free])
         edges = {1.0: max(c_hi, c_best), -1.0: min(c_lo, c_best)}
         direction = _conditional_direction(cov, _weights_vector(weights, x.size))
-        points, ends, opened = [(c_best, float(result.loss), x)], {}, {}
+        points, ends, reasons = [(c_best, float(result.loss), x, True)], {}, {}
         for side, edge in edges.items():
             located = None
             if self.locate and cov is not None and np.isfinite(se) and se > 0:
                 located = locate_end(objective, x, result.loss, s2, weights, side, edge, se, self.solver,
-                                     direction, self.level, report=report)
+                                     direction, self.level, report=report, continue_iter=self.continue_iter)
             if located is None:
-                found, opened[side] = walk_side(objective, x, result.loss, s2, weights, side, edge, step0,
-                                                self.solver, direction, self.level, self.max_points, report)
+                found, reasons[side] = walk_side(objective, x, result.loss, s2, weights, side, edge, step0,
+                                                 self.solver, direction, self.level, self.max_points, report,
+                                                 self.continue_iter)
             else:
-                found, ends[side], opened[side] = located
+                found, ends[side], is_open = located
+                reasons[side] = "bound" if is_open else "closed"
             points += found
         points.sort(key=lambda p: p[0])
         c = np.asarray([p[0] for p in points])
         costs = np.asarray([p[1] for p in points])
-        lowest = float(np.min(costs))
+        k_low = int(np.argmin(costs))
+        lowest = float(costs[k_low])
         delta = 2.0 * (costs - min(lowest, result.loss)) / s2
         crossed = dict(zip((-1.0, 1.0), crossing(c, delta, self.level)))
-        for side in (-1.0, 1.0):  # a walked end: where it crossed the level, or open (the last point)
+        above = dict(zip((-1.0, 1.0), _brackets(np.maximum(delta, 0.0), self.level)))
+        for side in (-1.0, 1.0):  # a walked end: where it crossed the level, or the last point
             if side not in ends:
-                opened[side] = opened[side] and not np.isfinite(crossed[side])
-                ends[side] = crossed[side] if np.isfinite(crossed[side]) else (c[0] if side < 0 else c[-1])
+                if np.isfinite(crossed[side]):  # established only by a converged point above the level
+                    ends[side] = crossed[side]
+                    reasons[side] = "closed" if points[above[side]][3] else "unconverged"
+                else:
+                    ends[side] = c[0] if side < 0 else c[-1]
+                    reasons[side] = "points" if reasons[side] == "closed" else reasons[side]
         lo, hi = ends[-1.0], ends[1.0]
-        lo_open, hi_open = opened[-1.0], opened[1.0]
         values = np.asarray([to_value(v) for v in c])
+        why = (reasons[-1.0], reasons[1.0])
         return Profile(name, values, delta, (to_value(lo), to_value(hi)),
-                       tuple(problem.values(jnp.asarray(p[2])) for p in points), (bool(lo_open), bool(hi_open)),
-                       lowest)
+                       tuple(problem.values(jnp.asarray(p[2])) for p in points),
+                       tuple(r != "closed" for r in why), lowest, why, np.asarray(points[k_low][2]))
 
     def attach(self, problem, result, objective, box, progress=False):
-        """`result` with `intervals`, `intervals_open`, `combinations`, `profiles` and `std_error_flags`."""
-        intervals, opened, combos, profiles, flags = {}, {}, {}, {}, []
+        """`result` with `intervals`, `intervals_open`, `interval_ends`, `combinations`, `profiles`,
+        `std_error_flags`, and their checks: an end that is not established, a value outside its
+        own interval ("intervals"), and a profile point below the fit's loss by more than
+        `RESTART_CHI2` in χ² ("optimum", with the point in `lower_point`: `fit` goes on from it)."""
+        intervals, opened, ends, combos, profiles, flags = {}, {}, {}, {}, {}, []
         targets = self.targets(problem)
-        lowest = result.loss
+        lowest, lowest_x, problems = result.loss, None, []
         for name, (_, _, unit) in targets.items():
             if progress:
                 print(f"profile likelihood of {name} ...", flush=True)
             p = self.profile(problem, result, objective, box, name, progress)
-            lowest = min(lowest, p.lowest)
+            if p.lowest < lowest:
+                lowest, lowest_x = p.lowest, p.lowest_x
             profiles[name] = {"values": p.values.tolist(), "delta_chi2": p.delta_chi2.tolist(),
-                              "open": list(p.open)}
+                              "open": list(p.open), "ends": list(p.ends)}
+            value = result.values[name] if unit is None else math.prod(result.values[f] for f in COMBINATIONS[name][0])
+            problems += [f"{name}'s {side} end: {END_REASONS[why]}" for side, why in zip(("lower", "upper"), p.ends)
+                         if why not in ESTABLISHED]
+            if not (p.interval[0] <= value <= p.interval[1]):
+                problems.append(f"{name} = {value:.6g} lies outside its own interval [{p.interval[0]:.6g}, "
+                                f"{p.interval[1]:.6g}]")
             if unit is None:
-                intervals[name], opened[name] = p.interval, p.open
+                intervals[name], opened[name], ends[name] = p.interval, p.open, p.ends
                 if _disagrees(result.values[name], result.std_errors[name], p.interval, p.open):
                     flags.append(name)
             else:
-                value = math.prod(result.values[f] for f in COMBINATIONS[name][0])
-                combos[name] = {"value": value, "interval": list(p.interval), "open": list(p.open), "unit": unit}
-        message = result.message
-        if lowest < result.loss - 0.05 * result.residual_variance:
+                combos[name] = {"value": value, "interval": list(p.interval), "open": list(p.open),
+                                "ends": list(p.ends), "unit": unit}
+        message, checks, lower = result.message, dict(result.checks), None
+        checks.pop("intervals", None)
+        checks.pop("optimum", None)
+        if problems:
+            checks["intervals"] = "not established: " + "; ".join(problems)
+        if 2.0 * (result.loss - lowest) > RESTART_CHI2:
+            lower = {"loss": float(lowest), "x": np.asarray(lowest_x).tolist()}
             message += (f"; a profile found a lower loss ({lowest:.6g} < {result.loss:.6g}): the fit had not "
                         "reached the optimum, and the intervals are relative to the lower loss")
-        return dataclasses.replace(result, intervals=intervals, intervals_open=opened, combinations=combos,
-                                   profiles=profiles, std_error_flags=tuple(flags), message=message)
+            checks["optimum"] = f"a profile found a lower loss ({lowest:.6g} < {result.loss:.6g})"
+        return dataclasses.replace(result, intervals=intervals, intervals_open=opened, interval_ends=ends,
+                                   combinations=combos, profiles=profiles, std_error_flags=tuple(flags),
+                                   message=message, checks=checks, lower_point=lower)
 
 
 def _disagrees(value, se, interval, opened, factor=2.0):
     """Whether the Gauss–Newton 95 % interval (±1.96 SE in log space) and the profile's differ
     in width by more than `factor` (always, when the profile is open)."""
-    if any(opened) or not (se > 0 and np.isfinite(se)):
+    if any(opened) or se is None or not (se > 0 and np.isfinite(se)):
         return True
     gn = value * (math.exp(1.96 * se / value) - math.exp(-1.96 * se / value))
     width = interval[1] - interval[0]
@@ -444,5 +508,7 @@ def profile_likelihood(problem, result, name, values=None, profiles=Profiles(), 
     costs, optima = profile_path(objective, np.asarray(result.x), index, grid, profiles.solver)
     delta = 2.0 * (costs - min(np.nanmin(costs), result.loss)) / result.residual_variance
     lo, hi = crossing(values, delta, profiles.level)
+    k = int(np.nanargmin(costs))
     return Profile(name, values, delta, (lo, hi), tuple(problem.values(jnp.asarray(x)) for x in optima),
-                   (not np.isfinite(lo), not np.isfinite(hi)), float(np.nanmin(costs)))
+                   (not np.isfinite(lo), not np.isfinite(hi)), float(costs[k]),
+                   tuple("closed" if np.isfinite(v) else "points" for v in (lo, hi)), np.asarray(optima[k]))

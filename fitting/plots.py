@@ -52,7 +52,8 @@ def plot_fit(problem, result, path, bin_width=6.0):
             model = np.interp(c.t - o, t, a[k])
             bottom.plot(c.t - o, (model - c.area) / np.asarray(problem.errors.sigma(c.area)), ".",
                         ms=2, color=colors[k], alpha=0.6)
-    values = ", ".join(f"{n} = {result.values[n]:.4g} ± {result.std_errors[n]:.2g}" for n in result.names)
+    values = ", ".join(f"{n} = {result.values[n]:.4g}" + ("" if result.std_errors[n] is None
+                                                          else f" ± {result.std_errors[n]:.2g}") for n in result.names)
     top.set_title(f"{problem.model.name}: {values}", fontsize=9)
     top.set_ylabel("contact area (µm²)")
     top.legend(fontsize=8, title="data: mean ± SEM; lines: fit", title_fontsize=8)

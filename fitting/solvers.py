@@ -157,7 +157,7 @@ class LevenbergMarquardt:
                                f"Gauss–Newton step would lower χ² by {predicted:.3g}")
                     break
         return x, {"history": history, "iterations": iteration, "converged": outcome == "converged",
-                   "outcome": outcome, "message": message, "residuals": r, "jacobian": J}
+                   "outcome": outcome, "message": message, "residuals": r, "jacobian": J, "damping": lam}
 
 
 @dataclasses.dataclass(frozen=True)

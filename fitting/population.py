@@ -175,6 +175,7 @@ class Laplace:
         keep[n_data:n_data + n * q] = False
         self.r, self.J = np.asarray(r)[keep], np.asarray(J)[keep]  # data and prior rows only
         self.z, self.n, self.p, self.q = np.asarray(z), n, p, q
+        self.failures = []  # scipy's messages where an ω optimisation did not succeed
         self.eta_cols = p + np.arange(n * q)
         self.eta = self.z[self.eta_cols]
         Jc = self.J[:, self.eta_cols].reshape(-1, n, q)
@@ -206,7 +207,8 @@ class Laplace:
         return self._solve(np.asarray(omega) * np.ones(self.q), None)[0]
 
     def best_omega(self, bounds, pinned=None, fixed=None, start=None):
-        """(ω, −2 ln L) minimising `value`; `fixed` = (j, ω_j) holds one spread."""
+        """(ω, −2 ln L) minimising `value`; `fixed` = (j, ω_j) holds one spread. Where scipy does
+        not report success (or the minimum is not finite), its message is added to `failures`."""
         lo, hi = np.log(bounds[0]), np.log(bounds[1])
         free = [j for j in range(self.q) if fixed is None or j != fixed[0]]
 
@@ -223,30 +225,42 @@ class Laplace:
         if len(free) == 1:
             out = minimize_scalar(lambda s: self.value(full(np.atleast_1d(s)), pinned), bounds=(lo, hi),
                                   method="bounded", options={"xatol": 1e-4})
-            return full(np.atleast_1d(out.x)), float(out.fun)
-        s0 = np.log(np.asarray(start if start is not None else np.full(self.q, 0.2)))[free]
-        out = minimize(lambda s: self.value(full(s), pinned), s0, method="Nelder-Mead",
-                       options={"xatol": 1e-4, "fatol": 1e-6})
-        return full(out.x), float(out.fun)
+        else:
+            s0 = np.log(np.asarray(start if start is not None else np.full(self.q, 0.2)))[free]
+            out = minimize(lambda s: self.value(full(s), pinned), s0, method="Nelder-Mead",
+                           options={"xatol": 1e-4, "fatol": 1e-6})
+        if not (out.success and np.isfinite(out.fun)):  # recorded: `fit_population` reports it
+            self.failures.append(str(getattr(out, "message", "no success")))
+        return full(np.atleast_1d(out.x)), float(out.fun)
 
 
 def _profile_interval(f, center, scale, level=CHI2_95, points=24, reach=5.0):
-    """(lo, hi, open_lo, open_hi) where f(center + s) − f(center) crosses `level`, walking s out to
-    ±reach·scale in `points` steps per side until it does (the ends by `intervals.crossing`); an
-    end that does not cross is the end of the walk, marked open."""
+    """(lo, hi, open_lo, open_hi, lowest) of the profile f (−2 ln L with the rest re-optimised).
+
+    Δ(v) = f(v) − f_min is the likelihood-ratio statistic, with f_min the lowest f met: the
+    interval is where Δ ≤ `level`. The walk goes out from `center` (the fitted value) to
+    ±reach·scale in `points` steps per side, each side until f(v) − f(center) ≥ level; the ends
+    are `intervals.crossing`'s, and an end that does not cross is the end of the walk, marked
+    open. `lowest` = f_min − f(center): negative where the profile found a lower value than the
+    fit's (then `center` was not the optimum). Δ used to be f − f(center) clipped at 0, which
+    hid such a point and put the interval around `center` instead of the minimum (too wide on
+    the side of the minimum, too narrow on the other); `fit_population` now reports it.
+    """
     base = f(center)
-    values, delta = [center], [0.0]
+    values, raw = [center], [0.0]
     for sign in (-1.0, 1.0):
         for k in range(1, points + 1):
             values.append(center + sign * reach * scale * k / points)
-            delta.append(max(f(values[-1]) - base, 0.0))
-            if delta[-1] >= level:
+            raw.append(f(values[-1]) - base)
+            if raw[-1] >= level:
                 break
     order = np.argsort(values)
-    lo, hi = crossing(np.asarray(values)[order], np.asarray(delta)[order], level)
+    raw = np.asarray(raw)
+    lowest = float(np.min(raw))
+    lo, hi = crossing(np.asarray(values)[order], (raw - lowest)[order], level)
     open_lo, open_hi = not np.isfinite(lo), not np.isfinite(hi)
     return (center - reach * scale if open_lo else lo, center + reach * scale if open_hi else hi,
-            open_lo, open_hi)
+            open_lo, open_hi, lowest)
 
 
 # --- the result ---------------------------------------------------------------------------------
@@ -265,7 +279,10 @@ class PopulationResult:
     - `chi2_per_point`: Σ r²/n of the data (the fixed-effects fit's in `pooled_chi2_per_point`
       when it was given); `n_data`; `neg2_log_likelihood`: −2 ln L (Laplace, up to a constant).
     - `rounds`: [{"omega", "loss", "outcome", "iterations"}] one per PNLS round; `outcome`,
-      `message`: the last PNLS's; `converged`: the rounds ended by `tol` with a converged PNLS.
+      `message`: the last PNLS's, with the failed checks; `converged`: the rounds ended by `tol`
+      with a converged PNLS and every check passed. `checks`: {check: message} of the failed
+      ones: "omega" (scipy did not report success for an ω optimisation), "optimum" (a profile
+      found a lower −2 ln L than the fit's).
     - `wall_time` (s); `z`: the unknowns at the optimum (fit units).
     """
 
@@ -289,6 +306,7 @@ class PopulationResult:
     converged: bool
     wall_time: float
     z: np.ndarray = dataclasses.field(repr=False)
+    checks: dict = dataclasses.field(default_factory=dict)
 
     def to_json(self):
         def pair(v):
@@ -303,7 +321,7 @@ class PopulationResult:
             "pooled_chi2_per_point": self.pooled_chi2_per_point, "n_data": self.n_data,
             "neg2_log_likelihood": self.neg2_log_likelihood, "rounds": self.rounds, "outcome": self.outcome,
             "message": self.message, "converged": self.converged, "wall_time_s": self.wall_time,
-            "z": np.asarray(self.z).tolist(),
+            "z": np.asarray(self.z).tolist(), "checks": self.checks,
         }
 
 
@@ -344,7 +362,7 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
     z = objective.pack(u0, np.zeros((n, q)), onsets0)
     say(f"random effects on {', '.join(effects.names)}: {n} cells, {p} population parameters, "
         f"{problem.n_data} points; each cell simulated with its own parameters", flush=True)
-    rounds, converged = [], False
+    rounds, converged, step_failures = [], False, []
     for k in range(effects.rounds):
         omega = objective.omega.copy()
         say(f"round {k + 1}: PNLS at ω = {', '.join(f'{w:.3g}' for w in omega)}", flush=True)
@@ -352,6 +370,7 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
         r, J = np.asarray(info["residuals"]), np.asarray(info["jacobian"])
         laplace = objective.laplace(z, r, J)
         new, value = laplace.best_omega(effects.bounds, start=omega)
+        step_failures += laplace.failures
         rounds.append({"omega": omega.tolist(), "loss": 0.5 * float(r @ r), "outcome": info["outcome"],
                        "iterations": int(info["iterations"]), "next_omega": new.tolist(), "neg2_log_l": value})
         say(f"  PNLS {info['outcome']} (loss {0.5 * float(r @ r):.6g}); Laplace ω step: "
@@ -362,15 +381,17 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
             break
         z = np.asarray(z) + laplace.delta(new)  # the linear model's optimum at the new ω
         objective.omega = new
+    counted = len(laplace.failures)  # the last round's, already in step_failures
     # the spreads and the intervals: the linearised Laplace objective at the last PNLS optimum
     omega, value0 = laplace.best_omega(effects.bounds, start=objective.omega)
     cov = _covariance(laplace, omega)
-    medians, median_iv, spreads, spread_iv, opened = {}, {}, {}, {}, {}
+    medians, median_iv, spreads, spread_iv, opened, lower = {}, {}, {}, {}, {}, {}
     _, eta, onsets = objective.split(np.asarray(z))
     for i, name in enumerate(problem.free):
         se = math.sqrt(max(cov[i, i], 1e-12))
-        lo, hi, o_lo, o_hi = _profile_interval(
+        lo, hi, o_lo, o_hi, low = _profile_interval(
             lambda v, i=i: laplace.best_omega(effects.bounds, pinned=(i, v), start=omega)[1], float(z[i]), se)
+        lower[name] = low
         medians[name] = float(problem.from_u(name, z[i]))
         median_iv[name] = (float(problem.from_u(name, lo)), float(problem.from_u(name, hi)))
         opened[name] = (o_lo, o_hi)
@@ -380,10 +401,23 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
             return laplace.best_omega(effects.bounds, fixed=(j, math.exp(s)), start=omega)[1]
 
         reach = min(6.0, max(math.log(omega[j] / lo_w), math.log(hi_w / omega[j])))
-        lo, hi, o_lo, o_hi = _profile_interval(f, math.log(omega[j]), 1.0, points=40, reach=reach)
+        lo, hi, o_lo, o_hi, low = _profile_interval(f, math.log(omega[j]), 1.0, points=40, reach=reach)
+        lower[f"{name} spread"] = low
         spreads[name] = float(omega[j])
         spread_iv[name] = (max(math.exp(lo), lo_w), min(math.exp(hi), hi_w))
         opened[f"{name} spread"] = (o_lo or math.exp(lo) <= lo_w, o_hi or math.exp(hi) >= hi_w)
+    # The result's checks: an ω optimisation that failed, a profile below the optimum.
+    checks = {}
+    failures = step_failures + laplace.failures[counted:]
+    if failures:
+        checks["omega"] = (f"{len(failures)} ω optimisations did not succeed (scipy: "
+                           f"{'; '.join(sorted(set(failures)))})")
+    below = {k: v for k, v in lower.items() if v < -0.1}
+    if below:
+        checks["optimum"] = ("a profile of the Laplace objective found a lower −2 ln L ("
+                             + ", ".join(f"{k}: {v:.3g}" for k, v in below.items()) + "): not at the optimum")
+    message = info["message"] + "".join(f"; {text}" for text in checks.values())
+    converged = converged and not checks
     ids = [c.cell_id for c in problem.curves]
     rows = np.asarray(objective.cell_rows(z))
     mask = problem.data_mask()
@@ -397,8 +431,8 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
         onsets=dict(zip(ids, np.asarray(onsets).tolist())),
         chi2_per_point=float(np.sum(r[:mask.size][mask] ** 2)) / n_data,
         pooled_chi2_per_point=_chi2_per_point(start), n_data=n_data, neg2_log_likelihood=float(value0),
-        rounds=rounds, outcome=info["outcome"], message=info["message"], converged=converged,
-        wall_time=float(time.perf_counter() - t_start), z=np.asarray(z))
+        rounds=rounds, outcome=info["outcome"], message=message, converged=converged,
+        wall_time=float(time.perf_counter() - t_start), z=np.asarray(z), checks=checks)
 
 
 def _chi2_per_point(result: FitResult):

@@ -77,6 +77,10 @@ class Posterior:
     - `error_scale`: σ_obs is multiplied by this (1: the `ErrorModel` as given; the fit's
       √s² puts the posterior on the footing of the profile intervals, which rescale by s²).
     - `chunk`: iterations per compiled call (a progress line after each).
+    - `max_rhat`, `min_ess`: the checks of the result (`PosteriorResult.checks`): every
+      variable's rank-normalised R-hat at most `max_rhat` and bulk ESS at least `min_ess`.
+    - `budget_doublings`: how often the step budget is doubled, and the sampling redone, when a
+      run exhausted it (such a proposal is rejected, which truncates the posterior there).
     """
 
     chains: int = 4
@@ -90,6 +94,9 @@ class Posterior:
     gradient: str = "forward"
     error_scale: float = 1.0
     chunk: int = 25
+    max_rhat: float = 1.01
+    min_ess: float = 400.0
+    budget_doublings: int = 2
 
     def __post_init__(self):
         if self.chains < 1 or self.samples < 1 or self.warmup < 0 or self.chunk < 1:
@@ -152,6 +159,26 @@ class PosteriorResult:
     posterior: Posterior = Posterior()
 
     @property
+    def checks(self):
+        """{check: message} of the diagnostics the sample fails: "r_hat" (> `Posterior.max_rhat`,
+        or undefined), "ess" (bulk ESS < `Posterior.min_ess`), "divergences" (> 0), "budget"
+        (runs still exhausted the step budget: the posterior is truncated there). Empty: passed."""
+        settings, out = self.posterior, {}
+        rhat = {k: v["r_hat"] for k, v in self.summary.items() if not (v["r_hat"] <= settings.max_rhat)}
+        if rhat:
+            out["r_hat"] = (f"R-hat above {settings.max_rhat:g} (or undefined): "
+                            + ", ".join(f"{k} {v:.3g}" for k, v in rhat.items()))
+        ess = {k: v["ess_bulk"] for k, v in self.summary.items() if not (v["ess_bulk"] >= settings.min_ess)}
+        if ess:
+            out["ess"] = f"bulk ESS below {settings.min_ess:g}: " + ", ".join(f"{k} {v:.0f}" for k, v in ess.items())
+        if self.divergences > 0:
+            out["divergences"] = f"{self.divergences} divergent transitions among the kept draws"
+        if self.failures.get("MAX_STEPS", 0):
+            out["budget"] = (f"{self.failures['MAX_STEPS']} runs exhausted the step budget of {self.max_steps}: "
+                             "the posterior is truncated there (raise max_steps)")
+        return out
+
+    @property
     def seconds_per_batch(self):
         """Wall time per batched gradient evaluation (all chains at once), s."""
         return self.wall_time / max(self.batches, 1)
@@ -167,7 +194,7 @@ class PosteriorResult:
                 "step_size": self.step_size, "inverse_mass_matrix": np.asarray(self.inverse_mass_matrix).tolist(),
                 "divergences": self.divergences, "failures": self.failures, "gradients": self.gradients,
                 "batches": self.batches, "wall_time_s": self.wall_time, "warmup_time_s": self.warmup_time,
-                "seconds_per_batch": self.seconds_per_batch, "max_steps": self.max_steps,
+                "seconds_per_batch": self.seconds_per_batch, "max_steps": self.max_steps, "checks": self.checks,
                 "settings": dataclasses.asdict(self.posterior)}
 
     def save(self, folder):
@@ -340,8 +367,10 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
     - `posterior`: the `Posterior` settings.
     - `progress`: print a line per chunk of iterations.
     - `max_steps`: the simulator's scan length (default: the result's, or 1.5 × the default
-      budget as in `fitting.fit`). It is not grown: a run that exhausts it is a rejected
-      proposal (a divergence, counted in `failures` as MAX_STEPS).
+      budget as in `fitting.fit`). A run that exhausts it is a rejected proposal (a divergence,
+      counted in `failures` as MAX_STEPS), which truncates the posterior there: the budget is
+      then doubled and the sampling redone, at most `Posterior.budget_doublings` times; a
+      budget still exhausted after them is a failed check (`PosteriorResult.checks`).
 
     **Returns:** a `PosteriorResult`.
     """
@@ -364,64 +393,73 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
     key_init, key_run = jax.random.split(jax.random.PRNGKey(posterior.seed))
     X0, cov = _initial_points(x0, cov, problem, posterior, key_init)
     n = x0.size
-    tally = _Tally()
-    config = dataclasses.replace(problem.config, max_steps=objective.max_steps)
-    logp = log_density(problem, problem.simulator(config), objective.t_grid, posterior.gradient,
-                       posterior.error_scale, tally)
-    step = _iteration(logp, posterior, n)
+    doublings = 0
+    while True:  # until no run exhausts the step budget, or the doublings are spent
+        tally = _Tally()
+        config = dataclasses.replace(problem.config, max_steps=objective.max_steps)
+        logp = log_density(problem, problem.simulator(config), objective.t_grid, posterior.gradient,
+                           posterior.error_scale, tally)
+        step = _iteration(logp, posterior, n)
 
-    def chunk(positions, adaptation, rows, keys):
-        # The chains' states are rebuilt from their positions (one batched gradient per chunk), so
-        # one compiled program serves the start and every chunk.
-        states = jax.vmap(lambda x: blackjax.nuts.init(x, logp))(positions)
-        start = states.logdensity
-        (states, *adaptation), stats = jax.lax.scan(step, (states, *adaptation), (rows, keys))
-        return states.position, tuple(adaptation), stats, start
+        def chunk(positions, adaptation, rows, keys):
+            # The chains' states are rebuilt from their positions (one batched gradient per chunk), so
+            # one compiled program serves the start and every chunk.
+            states = jax.vmap(lambda x: blackjax.nuts.init(x, logp))(positions)
+            start = states.logdensity
+            (states, *adaptation), stats = jax.lax.scan(step, (states, *adaptation), (rows, keys))
+            return states.position, tuple(adaptation), stats, start
 
-    run_chunk = jax.jit(chunk)
-    say(f"posterior: {posterior.chains} chains over {n} unknowns ({', '.join(problem.free)} and "
-        f"{problem.n_curves} onsets), {posterior.gradient}-mode gradients, scan of {objective.max_steps} "
-        "steps; compiling ...", flush=True)
-    mm_init = mass_matrix_adaptation(not posterior.dense_mass)[0]
-    da_init = dual_averaging_adaptation(posterior.target_acceptance)[0]
-    imm = jnp.asarray(cov if posterior.dense_mass else np.diag(cov))
-    step_size = jnp.asarray(0.5)
-    adaptation = (da_init(step_size), mm_init(n, imm), step_size, imm)
-    positions = jnp.asarray(X0)
+        run_chunk = jax.jit(chunk)
+        say(f"posterior: {posterior.chains} chains over {n} unknowns ({', '.join(problem.free)} and "
+            f"{problem.n_curves} onsets), {posterior.gradient}-mode gradients, scan of {objective.max_steps} "
+            "steps; compiling ...", flush=True)
+        mm_init = mass_matrix_adaptation(not posterior.dense_mass)[0]
+        da_init = dual_averaging_adaptation(posterior.target_acceptance)[0]
+        imm = jnp.asarray(cov if posterior.dense_mass else np.diag(cov))
+        step_size = jnp.asarray(0.5)
+        adaptation = (da_init(step_size), mm_init(n, imm), step_size, imm)
+        positions = jnp.asarray(X0)
 
-    schedule = posterior.schedule()
-    total = schedule.shape[0]
-    pad = (-total) % posterior.chunk  # extra sampling rows, discarded: one compiled chunk length
-    rows = jnp.asarray(np.concatenate([schedule, np.zeros((pad, 4), int)]))
-    keys = jax.random.split(key_run, rows.shape[0])
-    stats, warmup_time, i, calls = [], 0.0, 0, 0
-    while i < rows.shape[0]:
-        out = run_chunk(positions, adaptation, rows[i:i + posterior.chunk], keys[i:i + posterior.chunk])
-        calls += 1
-        if i == 0:
-            lp0 = np.asarray(out[3])
-            if not np.isfinite(lp0).any():
-                raise RuntimeError(f"no chain's start simulates (failures: {tally.failures()})")
-            if not np.isfinite(lp0).all():  # a dispersed start that fails begins at the best one
-                say(f"  {int(np.sum(~np.isfinite(lp0)))} starts do not simulate: moved to the best start", flush=True)
-                positions = jnp.where(jnp.isfinite(jnp.asarray(lp0))[:, None], positions,
-                                      positions[int(np.argmax(lp0))][None, :])
-                continue
-        positions, adaptation, s, _ = out
-        s = jax.tree_util.tree_map(np.asarray, s)
-        stats.append(s)
-        i += posterior.chunk
-        done = min(i, total)
-        if i - posterior.chunk < posterior.warmup <= i:
-            warmup_time = time.perf_counter() - t_start
-        if done <= posterior.warmup:
-            where = f"warm-up {done}/{posterior.warmup}"
-        else:
-            where = f"sampling {done - posterior.warmup}/{posterior.samples}"
-        say(f"  {where}: step size {float(adaptation[2]):.3g}, acceptance {float(np.mean(s['acceptance_rate'])):.2f}, "
-            f"leapfrog steps {float(np.mean(s['n_steps'])):.1f}/iteration, divergences "
-            f"{int(np.sum(s['diverging']))}, {time.perf_counter() - t_start:.0f} s", flush=True)
-    stats = {k: np.concatenate([s[k] for s in stats]) for k in stats[0]}
+        schedule = posterior.schedule()
+        total = schedule.shape[0]
+        pad = (-total) % posterior.chunk  # extra sampling rows, discarded: one compiled chunk length
+        rows = jnp.asarray(np.concatenate([schedule, np.zeros((pad, 4), int)]))
+        keys = jax.random.split(key_run, rows.shape[0])
+        stats, warmup_time, i, calls = [], 0.0, 0, 0
+        while i < rows.shape[0]:
+            out = run_chunk(positions, adaptation, rows[i:i + posterior.chunk], keys[i:i + posterior.chunk])
+            calls += 1
+            if i == 0:
+                lp0 = np.asarray(out[3])
+                if not np.isfinite(lp0).any():
+                    raise RuntimeError(f"no chain's start simulates (failures: {tally.failures()})")
+                if not np.isfinite(lp0).all():  # a dispersed start that fails begins at the best one
+                    say(f"  {int(np.sum(~np.isfinite(lp0)))} starts do not simulate: moved to the best start", flush=True)
+                    positions = jnp.where(jnp.isfinite(jnp.asarray(lp0))[:, None], positions,
+                                          positions[int(np.argmax(lp0))][None, :])
+                    continue
+            positions, adaptation, s, _ = out
+            s = jax.tree_util.tree_map(np.asarray, s)
+            stats.append(s)
+            i += posterior.chunk
+            done = min(i, total)
+            if i - posterior.chunk < posterior.warmup <= i:
+                warmup_time = time.perf_counter() - t_start
+            if done <= posterior.warmup:
+                where = f"warm-up {done}/{posterior.warmup}"
+            else:
+                where = f"sampling {done - posterior.warmup}/{posterior.samples}"
+            say(f"  {where}: step size {float(adaptation[2]):.3g}, acceptance {float(np.mean(s['acceptance_rate'])):.2f}, "
+                f"leapfrog steps {float(np.mean(s['n_steps'])):.1f}/iteration, divergences "
+                f"{int(np.sum(s['diverging']))}, {time.perf_counter() - t_start:.0f} s", flush=True)
+        stats = {k: np.concatenate([s[k] for s in stats]) for k in stats[0]}
+        exhausted = tally.counts.get(int(Status.MAX_STEPS), 0)
+        if not exhausted or doublings >= posterior.budget_doublings:
+            break
+        doublings += 1
+        objective.max_steps *= 2
+        say(f"  {exhausted} runs exhausted the step budget (the posterior would be truncated there): "
+            f"max_steps raised to {objective.max_steps}, sampling again", flush=True)
     wall = time.perf_counter() - t_start
     if posterior.warmup == 0:
         warmup_time = 0.0

@@ -1,0 +1,68 @@
+"""The Brownian zipper at the paper's top ligand density, 10⁴ µm⁻² (issue 27; docs/numerics.md §8).
+
+The failure mechanism: near the contact line the membrane foot is nearly vertical and the flow
+runs down it tangentially, toward the no-slip contact point. Advected with the full velocity, the
+node next to the contact line was carried through the substrate in one step, and the contact
+rule read that as advance: the advance depended on the step (none at half the step) and the run
+drifted and then failed. The step now advects by the normal velocity (the shape change; the
+tangential part is the redistribution's), so the advance is the shape's.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxspread import Config, Params, get_model, simulate
+from jaxspread.stepping import SemiImplicit
+from jaxspread.timeloop import State, Stepper
+
+# A state of the default run (24 + 12 elements, force form) at t = 60.09 s: vertical foot,
+# node N−1 18 nm above the substrate moving down the foot at 0.3 µm/s (benchmarks/brownian_top_density.py).
+FOOT_R = [0.0, 0.5719016423257685, 1.139926377547123, 1.701077968576502, 2.2508223738912276, 2.787258692906873, 3.3058273298515854, 3.8056803934894825, 4.282205621112577, 4.735572490081653, 5.162334847101267, 5.563093129405661, 5.933855913668245, 6.276007734459687, 6.589090711137637, 6.873467650073087, 7.123989260234384, 7.342744884321733, 7.534969449109732, 7.69716648326457, 7.819129192918558, 7.903614307334926, 7.962632163944113, 7.99045317340988, 7.990905902629546]
+FOOT_Z = [2.993231066231207, 2.9801862120603735, 2.9376359280620163, 2.8742293676817514, 2.782105528623828, 2.6714424543346555, 2.5371361389320137, 2.3889140485091196, 2.222407661650893, 2.047098726955112, 1.8618063221628618, 1.6742556893340779, 1.4817789944770328, 1.2919235913676241, 1.107973039964423, 0.9339148223259456, 0.7648640117195562, 0.6068875668100436, 0.4695594528514064, 0.3497953868324943, 0.23722325359213223, 0.13844440985258008, 0.06628369319264656, 0.01765737931085515, 0.0]
+
+
+def _advance(fraction):
+    model = get_model("brownian")
+    params = Params(rho_l=10000.0, mu=model.viscosity)
+    stepper = Stepper(model, Config())
+    z = jnp.zeros(())
+    state = State(jnp.asarray(60.0855), jnp.asarray(FOOT_R), jnp.asarray(FOOT_Z), (), jnp.asarray(100.0),
+                  jnp.zeros((), int), z, jnp.zeros((), int), jnp.asarray(fraction), z)
+    new, _ = jax.jit(lambda s: stepper.advance(s, params, jnp.asarray(600.0)))(state)
+    assert int(new.status) == 0
+    return float(new.t - state.t), float(new.r[-1] - state.r[-1])
+
+
+def test_contact_advance_does_not_depend_on_the_step():
+    """The contact line's advance per unit time from one state: the same for Δt and Δt/2 (to 1 nm/s).
+
+    Before the fix one Courant step advanced R_c by 2.2 nm (28 nm/s) and half of it by nothing.
+    """
+    dt1, dr1 = _advance(1.0)
+    dt2, dr2 = _advance(0.5)
+    assert dt2 == pytest.approx(0.5 * dt1)
+    assert abs(dr1 / dt1 - dr2 / dt2) < 1e-3, (dr1, dt1, dr2, dt2)  # µm/s
+
+
+T_SAVE = np.concatenate([[0.0], np.arange(1.0, 601.0, 3.0)])
+
+
+def _area(model, n_free=24, scale=1.0):
+    params = Params(rho_l=10000.0, mu=model.viscosity)
+    config = Config(n_free=n_free, n_disk=n_free // 2, step=SemiImplicit(courant=0.15 * scale), dt_max=scale)
+    traj = simulate(params, model, T_SAVE, config)
+    assert int(traj.status) == 0, traj.message()
+    return traj.contact_area
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("adhesion", ["force"])
+def test_top_density_runs_to_600_s_independent_of_mesh_and_step(adhesion):
+    """To 600 s at 10⁴ µm⁻²: default, 2× elements and half the step agree within 2 % from 1 s on."""
+    model = get_model("brownian", adhesion=adhesion)
+    base = _area(model)
+    for other in (_area(model, n_free=48), _area(model, scale=0.5)):
+        rel = np.abs(other[1:] / base[1:] - 1.0)
+        assert np.max(rel) < 0.02, (np.max(rel), T_SAVE[1:][np.argmax(rel)])

@@ -340,13 +340,8 @@ class Stepper:
         dt, (ur, uz) = config.step.velocity(self.boundary, r, z, spectral, local, params.mu, tau, dt_limit,
                                             state.fraction)
 
-        # Advection by the normal velocity (Eq 20's shape change); the tangential part only moves
-        # nodes along the curve, which the redistribution undoes, but near the substrate it would
-        # carry a node through z = 0 that the contact rule then reads as advance (docs/numerics.md §8).
-        nr0, nz0 = geo.node_normals(seg, r, z)
-        un = ur * nr0 + uz * nz0
-        r1 = (r + dt * un * nr0).at[0].set(0.0)
-        z1 = (z + dt * un * nz0).at[-1].set(0.0)
+        r1 = (r + dt * ur).at[0].set(0.0)
+        z1 = (z + dt * uz).at[-1].set(0.0)
         theta_c, r_c, memory, rule_ok = model.contact.update(seg, (r, z), (r1, z1), state.memory, params, diag, dt)
         r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
         r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)

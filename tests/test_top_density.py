@@ -6,6 +6,11 @@ node next to the contact line was carried through the substrate in one step, and
 rule read that as advance: the advance depended on the step (none at half the step) and the run
 drifted and then failed. The step now advects by the normal velocity (the shape change; the
 tangential part is the redistribution's), so the advance is the shape's.
+
+That fix (601c19a) was reverted: advecting by the normal velocity made the discrete model's
+curve jump between parameter values 1e-5 apart (∂ΣA/∂s0 by central differences at h = 1e-5:
+−3639 instead of 10479 µm²/µm, `benchmarks/smoothness.py --part derivative`), which a fit cannot
+live with. Until a fix keeps both, the tests below are expected to fail (issue 27 is open).
 """
 
 import jax
@@ -35,6 +40,10 @@ def _advance(fraction):
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
 
 
+OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the contact line's advance depends on the step")
+
+
+@OPEN
 def test_contact_advance_does_not_depend_on_the_step():
     """The contact line's advance per unit time from one state: the same for Δt and Δt/2 (to 1 nm/s).
 
@@ -58,6 +67,7 @@ def _area(model, n_free=24, scale=1.0):
 
 
 @pytest.mark.slow
+@OPEN
 @pytest.mark.parametrize("adhesion", ["force"])
 def test_top_density_runs_to_600_s_independent_of_mesh_and_step(adhesion):
     """To 600 s at 10⁴ µm⁻²: default, 2× elements and half the step agree within 2 % from 1 s on."""

@@ -4,8 +4,9 @@ Two measurements (issues 25 and 26):
 
 1. `derivative`: ∂/∂s0 of Σₜ A(t) for one cell (discrete model, 12 + 6 elements, 300 µm⁻²,
    s0 = 0.8 µm, saves every 2 s over 0–230 s) by central differences at h = 1e-2 … 1e-5 µm and by
-   forward-mode AD (`jax.jvp` through the while-loop simulator). On a smooth curve the
-   differences agree with each other and with AD as h shrinks.
+   forward-mode AD (`jax.jvp` through the while-loop simulator), and by forward differences at
+   relative steps 1e-12 … 1e-6 (equal if the curve responds in proportion: no rounding noise, no
+   chaos). On a smooth curve the differences agree with each other and with AD as h shrinks.
 2. `loss`: the loss of the bundled example's fit (the demo's problem: discrete model, s0, t0,
    σ_prot,max free, onsets fixed at their best for the start) along each free parameter, over
    ±`span` (relative) at `spacing`, plotted (`--plot PATH`). Its roughness is the rms deviation of
@@ -62,11 +63,15 @@ def derivative(n_free, shifts, bond_width=None, steps=(1e-2, 1e-3, 1e-4, 1e-5)):
 
     values = jax.jit(jax.vmap(total))
     s0 = 0.8
-    points = np.concatenate([[s0 + h, s0 - h] for h in steps])
+    tiny = (1e-12, 1e-10, 1e-8, 1e-6)  # relative: does the curve respond in proportion (no rounding noise)?
+    points = np.concatenate([[s0 + h, s0 - h] for h in steps] + [[s0, s0 * (1 + e)] for e in tiny])
     t0 = time.perf_counter()
     sums = np.asarray(values(jnp.asarray(points)))
     rows = [{"h": h, "central_difference": float((sums[2 * i] - sums[2 * i + 1]) / (2 * h))}
             for i, h in enumerate(steps)]
+    k = 2 * len(steps)
+    rows += [{"h": s0 * e, "forward_difference": float((sums[k + 2 * i + 1] - sums[k + 2 * i]) / (s0 * e))}
+             for i, e in enumerate(tiny)]
     value, slope = jax.jit(lambda s: jax.jvp(total, (s,), (jnp.ones(()),)))(jnp.asarray(s0))
     rows.append({"h": 0.0, "forward_mode": float(slope), "sum": float(value)})
     return rows, time.perf_counter() - t0
@@ -162,8 +167,10 @@ def main(argv=None):
         out["derivative"], out["derivative_wall_s"] = rows, wall
         print(f"∂/∂s0 of Σ A(t) (µm²/µm), discrete, 300 µm⁻², {n_free} elements, {args.shifts} shift(s):")
         for row in rows:
-            label = f"h = {row['h']:g}" if row["h"] else "forward mode"
-            print(f"  {label:>14}  {row.get('central_difference', row.get('forward_mode')):10.1f}")
+            kind = "central" if "central_difference" in row else "forward" if "forward_difference" in row else ""
+            label = f"{kind} h = {row['h']:.1e}" if row["h"] else "forward mode (AD)"
+            value = row.get("central_difference", row.get("forward_difference", row.get("forward_mode")))
+            print(f"  {label:>22}  {value:10.1f}")
     if args.part in ("loss", "both"):
         names = [n for n in args.params.split(",") if n]
         scans, wall = loss_scan(n_free, args.shifts, args.span, args.spacing, names, args.bond_width, args.quick)

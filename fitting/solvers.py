@@ -35,15 +35,15 @@ def _resume(state, x0):
     return state, x, list(state.get("history", [])), int(state.get("iteration", 0))
 
 
-def predicted_chi2(r, J, dof=None):
+def predicted_chi2(r, J):
     """What an undamped Gauss–Newton step would lower χ² = ‖r‖² by, in χ² units.
 
     Δχ² = −gᵀδ with g = Jᵀr and δ the Gauss–Newton step (JᵀJ δ = −g): the decrease of ‖r‖² that
     the linear model predicts, 2 × that of the cost ½‖r‖². The residuals are already weighted
     by the error model's σ, so this is on an absolute scale: below a fraction of one, the
-    optimum lies well inside one standard error of the current point whatever χ²/n is. (It
-    used to be divided by s² = ‖r‖²/dof, which made the gate 9× looser at χ²/n ≈ 9 than at 1,
-    exactly where the fit is worst.) `dof` is accepted and ignored, for old callers.
+    optimum lies well inside one standard error of the current point whatever χ²/n is. It is not
+    divided by s² = ‖r‖²/dof: that would loosen the gate where χ²/n is large, where the fit is
+    worst.
     """
     g = J.T @ r
     step = np.linalg.lstsq(J, -r, rcond=None)[0]

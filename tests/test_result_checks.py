@@ -263,7 +263,7 @@ def test_predicted_decrease_is_the_exact_chi2_decrease_of_a_linear_problem(noise
     x_hat = linear.optimum()
     x = x_hat + np.array([0.01, -0.02, 0.1, 0.05])
     r, r_hat = linear.residuals(x), linear.residuals(x_hat)
-    assert predicted_chi2(r, linear.M, linear.dof) == pytest.approx(float(r @ r - r_hat @ r_hat), rel=1e-9)
+    assert predicted_chi2(r, linear.M) == pytest.approx(float(r @ r - r_hat @ r_hat), rel=1e-9)
 
 
 def test_levenberg_marquardt_does_not_call_a_point_converged_at_a_high_chi2_per_point():

@@ -43,7 +43,6 @@ def _advance(fraction):
 OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the contact line's advance depends on the step")
 
 
-@OPEN
 def test_contact_advance_does_not_depend_on_the_step():
     """The contact line's advance per unit time from one state: the same for Δt and Δt/2 (to 1 nm/s).
 

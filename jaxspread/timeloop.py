@@ -283,19 +283,22 @@ NORMAL_ADVECTION = (1.0 / 6.0, 1.0 / 4.0)
 def contact_advection(seg):
     """Per node, the weight w ∈ [0, 1] of normal-only advection: x ← x + Δt (u + w ((u·n) n − u)).
 
-    w = 1 for θ ≤ θ_pole/8, falling linearly to 0 at θ_pole/4 (`NORMAL_ADVECTION`; 24 elements:
-    the last three free nodes, the fourth and fifth at 2/3 and 1/3); full-velocity advection
-    (Eq 20) elsewhere. A fixed fraction of the curve's own parameter, so the region is the same
-    part of the curve at every resolution, and constants per node, so the step stays smooth in
-    the parameters.
+    w = 1 for θ ≤ θ_pole/6, falling linearly to 0 at θ_pole/4 (`NORMAL_ADVECTION`; 24 elements:
+    the last four free nodes, the fifth at 1/2; 12 elements: the last two); full-velocity
+    advection (Eq 20) elsewhere, the Courant rule's premise (it bounds the normal motion) made
+    true where a node could otherwise be carried into the contact point. A fixed fraction of the
+    curve's own parameter, so the region is the same part of the curve at every resolution, and
+    constants per node, so the step stays smooth in the parameters.
 
     Why (issue 27, docs/numerics.md §8): the tangential part of the velocity changes no shape and
     is undone by the redistribution, but next to a nearly vertical foot, where the flow runs down
     the membrane toward the no-slip contact point, it carried the node next to the contact line
     through z = 0 within one Courant step (the Courant rule bounds the normal displacement), and
     the contact rule read that as advance: an advance set by the step size, a drift and then a
-    folded contour at 10⁴ µm⁻². Why not everywhere: normal-only advection of the whole surface made
-    the discrete model's curve non-smooth in the parameters (∂ΣA/∂s0 at h = 1e-5 of the wrong sign).
+    folded contour at 10⁴ µm⁻². Why not everywhere: normal-only advection of the whole surface
+    changed the discrete model's trajectories more than needed (its ∂ΣA/∂s0 at s0 = 0.8 jumped at
+    h = 1e-5; docs/numerics.md §8). To first order in Δt every tangential velocity moves the
+    surface alike, so the weights change the discretization, not the model.
     """
     theta = np.asarray(seg.basis.theta, dtype=float) / float(seg.basis.theta[0])
     lo, hi = NORMAL_ADVECTION

@@ -7,10 +7,12 @@ rule read that as advance: the advance depended on the step (none at half the st
 drifted and then failed. The step now advects by the normal velocity (the shape change; the
 tangential part is the redistribution's), so the advance is the shape's.
 
-That fix (601c19a) was reverted: advecting by the normal velocity made the discrete model's
-curve jump between parameter values 1e-5 apart (∂ΣA/∂s0 by central differences at h = 1e-5:
-−3639 instead of 10479 µm²/µm, `benchmarks/smoothness.py --part derivative`), which a fit cannot
-live with. Until a fix keeps both, the tests below are expected to fail (issue 27 is open).
+Advecting the whole surface by its normal velocity (601c19a) was reverted (the discrete model's
+∂ΣA/∂s0 at s0 = 0.8 jumped at h = 1e-5); now only the nodes next to the contact line are
+(`timeloop.contact_advection`), and the CI test passes. The slow test still fails (issue 27
+open): the three runs complete to 600 s and their plateaus agree within 1.1 %, but from 7 to 30 s
+the stick-slip zipping events of the overhanging foot differ by up to 4.8 % between mesh and
+step (docs/numerics.md §8).
 """
 
 import jax
@@ -40,7 +42,7 @@ def _advance(fraction):
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
 
 
-OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the contact line's advance depends on the step")
+OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the zipping events at 7-30 s depend on mesh and step")
 
 
 def test_contact_advance_does_not_depend_on_the_step():
@@ -59,7 +61,10 @@ T_SAVE = np.concatenate([[0.0], np.arange(1.0, 601.0, 3.0)])
 
 def _area(model, n_free=24, scale=1.0):
     params = Params(rho_l=10000.0, mu=model.viscosity)
-    config = Config(n_free=n_free, n_disk=n_free // 2, step=SemiImplicit(courant=0.15 * scale), dt_max=scale)
+    # The default budget (8 × step_budget) is not enough here: at the plateau the Courant step stays at
+    # ~0.04 s (docs/numerics.md §8), 16533 steps to 600 s at 24 elements, 35856 at 48.
+    config = Config(n_free=n_free, n_disk=n_free // 2, step=SemiImplicit(courant=0.15 * scale), dt_max=scale,
+                    max_steps=100_000)
     traj = simulate(params, model, T_SAVE, config)
     assert int(traj.status) == 0, traj.message()
     return traj.contact_area

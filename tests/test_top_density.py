@@ -4,8 +4,9 @@ The failure mechanism: near the contact line the membrane foot is nearly vertica
 runs down it tangentially, toward the no-slip contact point. Advected with the full velocity, the
 node next to the contact line was carried through the substrate in one step, and the contact
 rule read that as advance: the advance depended on the step (none at half the step) and the run
-drifted and then failed. The step now advects by the normal velocity (the shape change; the
-tangential part is the redistribution's), so the advance is the shape's.
+drifted and then failed. The nodes next to the contact line are now advected by their normal
+velocity (the shape change; the tangential part is the redistribution's), so the advance is the
+shape's.
 
 Advecting the whole surface by its normal velocity (601c19a) was reverted (the discrete model's
 ∂ΣA/∂s0 at s0 = 0.8 jumped at h = 1e-5); now only the nodes next to the contact line are

@@ -13,6 +13,10 @@ Two measurements (issues 25 and 26):
    χ² = 2·loss from a quartic fitted over the scan, beside the number of interior local minima;
    compare with what the solver's convergence gate resolves (`LevenbergMarquardt.chi2_tol`, 0.1 in χ²).
 
+With `--fixed-step DT` and `--lower-reference fixed` the derivative part isolates what forward
+mode leaves out: the time grid's motion with the parameters (held by `stop_gradient`) and the
+consistent Eq 11's dA_c,trans/dθ (`Protrusion`); with both, AD and small-h differences agree.
+
 `--shifts K` averages each density's curve over K lateral shifts of the ligand rings (as
 `FitProblem.shifts` does). Prints a table and the load average; `--json PATH` writes it.
 
@@ -32,19 +36,26 @@ import sys
 import time
 
 
-def _config(n_free):
-    from jaxspread import Config
+def _config(n_free, fixed_step=None):
+    """The resolution; with `fixed_step` (s), every step that long (Courant and contact-advance limits off)."""
+    from jaxspread import Config, SemiImplicit
 
-    return Config(n_free=n_free, n_disk=max(n_free // 2, 4))
+    config = Config(n_free=n_free, n_disk=max(n_free // 2, 4))
+    if fixed_step is None:
+        return config
+    return Config(n_free=n_free, n_disk=max(n_free // 2, 4), dt_max=fixed_step, step=SemiImplicit(courant=1e3),
+                  contact_advance=1e3)
 
 
-def _model(bond_width):
+def _model(bond_width, lower_reference=None):
     from jaxspread import get_model
 
-    return get_model("discrete") if bond_width is None else get_model("discrete", bond_width=bond_width)
+    options = {k: v for k, v in (("bond_width", bond_width), ("lower_reference", lower_reference)) if v is not None}
+    return get_model("discrete", **options)
 
 
-def derivative(n_free, shifts, bond_width=None, steps=(1e-2, 1e-3, 1e-4, 1e-5)):
+def derivative(n_free, shifts, bond_width=None, steps=(1e-2, 1e-3, 1e-4, 1e-5), fixed_step=None,
+               lower_reference=None):
     """Central differences of Σₜ A(t) in s0 at each step, and the forward-mode derivative."""
     import jax
     import jax.numpy as jnp
@@ -53,7 +64,7 @@ def derivative(n_free, shifts, bond_width=None, steps=(1e-2, 1e-3, 1e-4, 1e-5)):
     from jaxspread import Params, make_simulator
 
     t_save = jnp.arange(0.0, 230.01, 2.0)
-    run = make_simulator(_model(bond_width), _config(n_free), 230.0, reverse=False)
+    run = make_simulator(_model(bond_width, lower_reference), _config(n_free, fixed_step), 230.0, reverse=False)
     shift = jnp.arange(shifts) / shifts
     base = Params(rho_l=300.0)
 
@@ -146,6 +157,10 @@ def main(argv=None):
     p.add_argument("--shifts", type=int, default=1)
     p.add_argument("--n-free", type=int, default=12)
     p.add_argument("--bond-width", type=float, help="DiscreteContact.bond_width (µm; default the model's)")
+    p.add_argument("--fixed-step", type=float, metavar="DT",
+                   help="derivative part: every step DT s long (a time grid that does not move with s0)")
+    p.add_argument("--lower-reference", choices=("consistent", "fixed"),
+                   help="derivative part: Eq 11's A_trans_ref (Protrusion.lower_reference; default the model's)")
     p.add_argument("--span", type=float, default=0.05)
     p.add_argument("--spacing", type=float, default=0.0005)
     p.add_argument("--params", default="s0,t0,sigma_prot_max")
@@ -163,7 +178,9 @@ def main(argv=None):
     jaxspread.cache.enable()
     out = {"n_free": n_free, "shifts": args.shifts, "bond_width": args.bond_width, "load_before": os.getloadavg()[0]}
     if args.part in ("derivative", "both"):
-        rows, wall = derivative(n_free, args.shifts, args.bond_width, steps=(1e-2, 1e-4) if args.quick else (1e-2, 1e-3, 1e-4, 1e-5))
+        rows, wall = derivative(n_free, args.shifts, args.bond_width,
+                                (1e-2, 1e-4) if args.quick else (1e-2, 1e-3, 1e-4, 1e-5),
+                                args.fixed_step, args.lower_reference)
         out["derivative"], out["derivative_wall_s"] = rows, wall
         print(f"∂/∂s0 of Σ A(t) (µm²/µm), discrete, 300 µm⁻², {n_free} elements, {args.shifts} shift(s):")
         for row in rows:

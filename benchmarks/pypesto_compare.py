@@ -125,7 +125,8 @@ def ours(problem, objective, names, quick):
     source = "none (--quick)" if quick else "result.intervals"
     extra = {"intervals_from": source, "converged": bool(result.converged),
              "iterations": int(result.iterations), "residual_variance": float(result.residual_variance),
-             "std_errors": {n: float(result.std_errors[n]) for n in names},
+             "std_errors": {n: None if result.std_errors[n] is None else float(result.std_errors[n])
+                            for n in names},  # None: unavailable (result.std_error_reason)
              "search": f"{search.starts} start(s), {search.polish} polished, LM",
              "max_steps": int(result.max_steps)}
     return dict(result.values), float(result.loss), intervals, wall, extra

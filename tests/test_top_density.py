@@ -2,18 +2,16 @@
 
 The failure mechanism: near the contact line the membrane foot is nearly vertical and the flow
 runs down it tangentially, toward the no-slip contact point. Advected with the full velocity, the
-node next to the contact line was carried through the substrate in one step, and the contact
-rule read that as advance: the advance depended on the step (none at half the step) and the run
-drifted and then failed. The nodes next to the contact line are now advected by their normal
-velocity (the shape change; the tangential part is the redistribution's), so the advance is the
-shape's.
+node next to the contact line is carried through the substrate in one step, and the contact
+rule reads that as advance: the advance depends on the step (none at half the step), the run
+drifts and then fails.
 
-Advecting the whole surface by its normal velocity (601c19a) was reverted (the discrete model's
-∂ΣA/∂s0 at s0 = 0.8 jumped at h = 1e-5); now only the nodes next to the contact line are
-(`timeloop.contact_advection`), and the CI test passes. The slow test still fails (issue 27
-open): the three runs complete to 600 s and their plateaus agree within 1.1 %, but from 7 to 30 s
-the stick-slip zipping events of the overhanging foot differ by up to 4.8 % between mesh and
-step (docs/numerics.md §8).
+Two fixes were tried and reverted, because each made the simulated curves non-smooth in the
+parameters (which a fit cannot live with): advecting the whole surface by its normal velocity
+(601c19a; the discrete model's ∂ΣA/∂s0 at s0 = 0.8 jumped at h = 1e-5), and only the nodes next
+to the contact line (7c5a9e1; the protrusive model's ∂loss/∂s0 in
+tests/test_trajectory_gradients.py moved from 52.0 at h = 1e-5 to 30.5 at h = 1e-7, where forward
+mode agrees). Until a fix keeps both, both tests are expected to fail (issue 27 is open).
 """
 
 import jax
@@ -43,9 +41,10 @@ def _advance(fraction):
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
 
 
-OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the zipping events at 7-30 s depend on mesh and step")
+OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the contact line's advance depends on the step")
 
 
+@OPEN
 def test_contact_advance_does_not_depend_on_the_step():
     """The contact line's advance per unit time from one state: the same for Δt and Δt/2 (to 1 nm/s).
 

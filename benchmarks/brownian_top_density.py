@@ -1,7 +1,7 @@
 """Per-step diagnosis of the Brownian zipper at high ligand density (issue 27).
 
     python benchmarks/brownian_top_density.py [--density 10000] [--t-end 150] [--n-free 24]
-        [--adhesion force] [--courant 0.15] [--dt-max 1.0] [--out run.npz] [--every 1]
+        [--adhesion force] [--courant 0.15] [--dt-max 1.0] [--out run.npz] [--every 1] [--quick]
 
 Steps `timeloop.Stepper.advance` one at a time (jitted) and records, per accepted step: t, Δt,
 the contact radius, the spacing of the last free-surface element h_N, the heights of the last
@@ -96,7 +96,11 @@ def main():
     parser.add_argument("--max-steps", type=int, default=10**6)
     parser.add_argument("--every", type=int, default=1)
     parser.add_argument("--out", default="brownian_top_density.npz")
-    run(parser.parse_args())
+    parser.add_argument("--quick", action="store_true", help="a smoke test: 8 elements to 1 s")
+    args = parser.parse_args()
+    if args.quick:
+        args.n_free, args.t_end = 8, 1.0
+    run(args)
 
 
 if __name__ == "__main__":

@@ -87,7 +87,7 @@ def _synthetic(path, quick):
 
     jax.config.update("jax_enable_x64", True)
     curves = make_example(seed=7, densities=(100.0, 1000.0), cells=1 if quick else 5, progress=False)
-    write_curves(curves, path)
+    write_curves(path, curves)
 
 
 def run(cases, quick, log=print):

@@ -13,6 +13,7 @@ from scipy.optimize import least_squares
 from fitting import Curve, CurveSet, FitProblem, LevenbergMarquardt, OptaxSolver
 from fitting.problem import hermite_interpolate
 from jaxspread import Params
+from linear_stand_in import Linear
 
 
 def test_hermite_interpolation_is_exact_for_quadratics_and_smooth():
@@ -136,8 +137,6 @@ def test_levenberg_marquardt_reports_a_stall_not_convergence():
     fed a gradient that is not small, predicts a large decrease: "stalled", never "converged"."""
 
     class Kinked:
-        dof = 10
-
         def residuals(self, x):
             return np.array([1.0 + 3.0 * abs(x[0])] * 2 + [0.0] * 10)
 
@@ -250,34 +249,6 @@ def test_located_profile_ends_match_a_dense_profile_of_a_nonlinear_problem(index
 
 
 Z95 = np.sqrt(3.84)  # Δχ² = 3.84 on an exact parabola
-
-
-class Linear:
-    """Residuals linear in the unknowns, r = Mx − b: every profile is an exact parabola."""
-
-    def __init__(self, problem, seed=3):
-        rng = np.random.default_rng(seed)
-        n, p = problem.data_mask().size, problem.n_free + problem.n_curves
-        self.M = rng.standard_normal((n, p)) * 5.0
-        self.b = self.M @ problem.pack(problem.start, [1.0, -2.0]) + rng.standard_normal(n)
-        self.fail_above = None  # (index, value): NaN residuals where x[index] > value
-
-    def residuals(self, x):
-        x = np.asarray(x)
-        bad = self.fail_above is not None and x[self.fail_above[0]] > self.fail_above[1]
-        return self.M @ x - self.b + (np.nan if bad else 0.0)
-
-    def residuals_and_jacobian(self, x, covariance=False):
-        return self.residuals(x), self.M
-
-    def result(self, problem):
-        from fitting.fitter import _result
-
-        x = np.linalg.lstsq(self.M, self.b, rcond=None)[0]
-        r = self.M @ x - self.b
-        info = {"residuals": r, "jacobian": self.M, "history": [0.5 * r @ r], "iterations": 1,
-                "converged": True, "outcome": "converged", "message": "converged"}
-        return _result(problem, x, info, "test", 100, 0.0)
 
 
 def test_profile_intervals_of_a_linear_problem_are_the_gauss_newton_ones():

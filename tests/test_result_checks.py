@@ -22,6 +22,7 @@ from fitting.fitter import Objective, _result, load_result
 from fitting.intervals import Profiles
 from fitting.solvers import predicted_chi2
 from jaxspread import Params
+from linear_stand_in import Linear
 
 Z95 = math.sqrt(3.84)
 
@@ -33,41 +34,6 @@ def _curves():
 
 def _problem(free=("s0", "sigma_prot_max")):
     return FitProblem(_curves(), "discrete", free)
-
-
-class Linear:
-    """r = Mx − b over the 4 unknowns of `_problem` (two free parameters, two onsets)."""
-
-    def __init__(self, problem, seed=3, noise=1.0):
-        rng = np.random.default_rng(seed)
-        n, p = problem.data_mask().size, problem.n_free + problem.n_curves
-        self.M = rng.standard_normal((n, p)) * 5.0
-        self.b = self.M @ problem.pack(problem.start, [1.0, -2.0]) + noise * rng.standard_normal(n)
-        self.dof = n - p
-        self.fail_above = None  # (index, value): NaN residuals where x[index] > value
-
-    def residuals(self, x):
-        x = np.asarray(x)
-        bad = self.fail_above is not None and x[self.fail_above[0]] > self.fail_above[1]
-        return self.M @ x - self.b + (np.nan if bad else 0.0)
-
-    def residuals_and_jacobian(self, x, covariance=False):
-        return self.residuals(x), self.M
-
-    def optimum(self):
-        return np.linalg.lstsq(self.M, self.b, rcond=None)[0]
-
-    def result(self, problem, x=None):
-        x = self.optimum() if x is None else np.asarray(x, float)
-        r = self.M @ x - self.b
-        info = {"residuals": r, "jacobian": self.M, "history": [0.5 * r @ r], "iterations": 1,
-                "converged": True, "outcome": "converged", "message": "converged"}
-        return _result(problem, x, info, "test", 100, 0.0)
-
-    def se(self, result, i):
-        """The least-squares standard error of unknown i, s²(MᵀM)⁻¹ with s² = ‖r‖²/(n − p)."""
-        r = self.M @ self.optimum() - self.b
-        return math.sqrt(float(r @ r) / self.dof * np.linalg.inv(self.M.T @ self.M)[i, i])
 
 
 BOX = (np.full(2, -50.0), np.full(2, 50.0))
@@ -95,7 +61,7 @@ def test_unconverged_profile_refits_are_continued_to_the_exact_profile():
     slow = LevenbergMarquardt(max_iter=1, damping=1e3, ftol=0.0, xtol=0.0)  # runs out of iterations
     out = Profiles(solver=slow, combinations=False).attach(problem, result, linear, BOX)
     for i, name in enumerate(problem.free):
-        se = linear.se(result, i)
+        se = linear.se(i)
         assert np.log(out.intervals[name]) == pytest.approx([result.x[i] - Z95 * se, result.x[i] + Z95 * se],
                                                            abs=0.03 * se)
         assert out.interval_ends[name] == ("closed", "closed")
@@ -122,7 +88,7 @@ def test_open_ends_say_why_they_are_open():
     problem = _problem()
     linear = Linear(problem)
     result = linear.result(problem)
-    x1, se = result.x[1], linear.se(result, 1)
+    x1, se = result.x[1], linear.se(1)
     # The box 1 SE above the optimum: open to the bound, a legitimate (one-sided) result.
     box = (np.full(2, -50.0), np.array([50.0, x1 + se]))
     out = Profiles(combinations=False).attach(problem, result, linear, box)

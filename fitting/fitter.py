@@ -58,7 +58,6 @@ class Objective:
         self.t_grid = jnp.asarray(problem.grid(onsets))
         self.max_steps = int(max_steps)
         self.max_step = np.concatenate([np.full(problem.n_free, 0.3), np.full(problem.n_curves, 10.0)])
-        self.dof = problem.n_data - problem.n_free - problem.n_curves
         self.batch = problem.n_free + 1
         self._programs, self._compiled = {}, {}
         self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)

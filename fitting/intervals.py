@@ -54,7 +54,7 @@ class Pinned:
 
     `weights` is an index (a single unknown pinned at `value`) or {index: a_i}. The last index
     of the constraint is eliminated: x = x_c + M·y. It has the solvers' interface (residuals,
-    batched residuals, Jacobian, gradient, traced cost, trust region, degrees of freedom) and
+    batched residuals, Jacobian, gradient, traced cost, trust region) and
     shares the compiled functions of `objective`, so a whole profile compiles nothing new.
     """
 
@@ -65,10 +65,6 @@ class Pinned:
         limit = getattr(objective, "max_step", None)
         self.max_step = None if limit is None else np.delete(np.asarray(limit), self.k)
         self._n = None
-
-    @property
-    def dof(self):
-        return self.objective.dof
 
     def residuals_many(self, Y):
         many = getattr(self.objective, "residuals_many", None)

@@ -93,7 +93,6 @@ class PopulationObjective(Objective):
         q = self.q = len(self.columns)
         self.omega = np.asarray(omega, float) * np.ones(q)
         self.max_step = np.concatenate([np.full(p + n * q, 0.3), np.full(n, 10.0)])
-        self.dof = problem.n_data - p - n
         self.batch = p + 1
         S = len(problem.series) * n  # simulated rows: observable-major, then curve
         self.cell_of_row = np.tile(np.arange(n), len(problem.series))[:S]

@@ -531,7 +531,7 @@ def fill_passed(values, reached, ys, t_save):
     return values, reached | now
 
 
-def interpolate(ys, t_save, reached_before=None):
+def interpolate(ys, t_save):
     """The recorded step states `ys` (times ys["t"], non-decreasing) linearly interpolated at `t_save`.
 
     Returns ({field: values at t_save}, reached): `reached[k]` says whether the steps got to t_save[k].

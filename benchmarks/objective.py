@@ -46,6 +46,7 @@ def main(argv=None):
     from fitting.example import example_data_path
     from fitting.fitter import prepare
     from fitting.problem import FitProblem
+    from fitting.search import MultiStart
     from jaxspread import Config, Params, get_model
 
     model = get_model("discrete")
@@ -53,7 +54,7 @@ def main(argv=None):
     problem = FitProblem(load_curves(example_data_path()), model, ("s0", "t0", "sigma_prot_max"),
                          start=Params(mu=model.viscosity), config=config)
     objective = prepare(problem, scale=1.5)
-    u = np.asarray([float(problem.to_u(k, getattr(problem.start, k))) for k in problem.free])
+    u = MultiStart(starts=1).design(problem)[0]  # the problem's start in fit units
     rows = []
     load = os.getloadavg()[0]
     for name, sets in (("single set", 1), (f"batch of {objective.batch}", objective.batch)):
@@ -93,8 +94,8 @@ def jacobian_rows(problem, objective, repeats):
     from fitting.problem import FiniteDifferences, ForwardMode
     from fitting.search import MultiStart, data_half_rise
 
-    u = np.asarray([float(problem.to_u(k, getattr(problem.start, k))) for k in problem.free])
-    x = MultiStart(starts=1).screen(objective, u[None], data_half_rise(problem), progress=False).x[0]
+    start = MultiStart(starts=1)  # the problem's start, with its best onsets
+    x = start.screen(objective, start.design(problem), data_half_rise(problem), progress=False).x[0]
     rows, columns = [], {}
     for strategy in (FiniteDifferences(), ForwardMode()):
         prob = dataclasses.replace(problem, jacobian=strategy)

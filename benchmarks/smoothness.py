@@ -104,8 +104,8 @@ def loss_scan(n_free, shifts, span, spacing, names, bond_width=None, quick=False
     problem = FitProblem(load_curves(example_data_path()), model, ("s0", "t0", "sigma_prot_max"),
                          start=Params(mu=model.viscosity), config=_config(n_free), shifts=shifts)
     objective = prepare(problem, scale=1.5)
-    u0 = np.asarray([float(problem.to_u(k, getattr(problem.start, k))) for k in problem.free])
-    x0 = MultiStart(starts=1).screen(objective, u0[None], data_half_rise(problem), progress=False).x[0]
+    start = MultiStart(starts=1)  # the problem's start, with its best onsets
+    x0 = start.screen(objective, start.design(problem), data_half_rise(problem), progress=False).x[0]
     n = 2 if quick else int(round(span / spacing))
     offsets = np.linspace(-span, span, 2 * n + 1)
     scans, t0 = {}, time.perf_counter()

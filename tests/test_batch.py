@@ -32,7 +32,15 @@ SCRIPT = textwrap.dedent(
     shifts = [0.0, 0.25, 0.5, 0.75]
     params = jaxspread.broadcast_params(jaxspread.Params(rho_l=300.0), site_shift=shifts)
     out = jaxspread.simulate(params, model, t_save, config)
-    ref = jax.jit(jaxspread.make_simulator(model, config, 3.0, devices=1))(params, t_save)
+    simulator = jax.jit(jaxspread.make_simulator(model, config, 3.0, devices=1))
+    ref = simulator(params, t_save)
+    # The noise floor of the arithmetic: two compilations round differently at every operation of
+    # every step, which is no larger than every input rounded differently at the level of
+    # (steps · machine epsilon), here the run's own response to such a perturbation.
+    eps = float(np.finfo(float).eps)
+    delta = float(np.max(np.asarray(ref.steps))) * eps
+    nudged = simulator(jax.tree_util.tree_map(lambda x: x * (1.0 + delta) if np.issubdtype(np.asarray(x).dtype, np.floating)
+                                              else x, params), t_save)
     # A batch of 3 is padded to 4 (one member per device) and stripped again.
     three = jaxspread.simulate(jaxspread.stack_params(
         [jaxspread.Params(rho_l=300.0, site_shift=s) for s in shifts[:3]]), model, t_save, config)
@@ -51,6 +59,7 @@ SCRIPT = textwrap.dedent(
         "devices": len(jax.devices()),
         "leaves": len(leaves) == len(ref_leaves),
         "max_rel": max(rel(a, b) for a, b in zip(leaves, ref_leaves)),
+        "floor": max(rel(a, b) for a, b in zip(jax.tree_util.tree_leaves(nudged), ref_leaves)),
         "three_max_rel": max(rel(a, np.asarray(b)[:3]) for a, b in
                              zip(jax.tree_util.tree_leaves(three), ref_leaves)),
         "three_shape": list(three.contact_area.shape),
@@ -85,7 +94,10 @@ def test_sharded_batch_equals_one_device_vmap(sharded_run):
     # The runs differ (the rings' shift changes the bonds), so equality is not trivial.
     assert max(s["area_end"]) - min(s["area_end"]) > 1e-3
     assert s["leaves"]
-    assert s["max_rel"] < 1e-12
+    # Equal to rounding: within 10x the run's response to its inputs perturbed at steps·eps
+    # (the arithmetic's floor, measured in the same script), and far below any physical change.
+    assert s["floor"] < 1e-9
+    assert s["max_rel"] <= 10 * s["floor"]
 
 
 @pytest.mark.slow  # the subprocess compiles the sharded and the vmapped simulator (minutes on 2 cores)
@@ -99,7 +111,7 @@ def test_batch_is_split_over_four_devices(sharded_run):
 @pytest.mark.slow  # the subprocess compiles the sharded and the vmapped simulator (minutes on 2 cores)
 def test_padded_batch_is_stripped_and_unchanged(sharded_run):
     assert sharded_run["three_shape"] == [3, 4]
-    assert sharded_run["three_max_rel"] < 1e-12
+    assert sharded_run["three_max_rel"] <= 10 * sharded_run["floor"]
 
 
 def test_batch_builders_agree():

@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Status
+from jaxspread import Status, output
 
 from .intervals import Profiles
 from .problem import FitProblem
@@ -364,8 +364,8 @@ class FitResult:
         }
 
     def save(self, path):
-        with open(path, "w") as f:
-            json.dump(self.to_json(), f, indent=2)
+        """Write `to_json` to `path` through `jaxspread.output.write_json` (null for NaN, atomic)."""
+        output.write_json(path, self.to_json())
 
 
 def _json_float(v):

@@ -35,7 +35,6 @@ chunks of `Posterior.chunk` iterations (one compiled program) with a progress li
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import time
@@ -45,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Status
+from jaxspread import Status, output
 
 from .problem import FitProblem
 
@@ -205,8 +204,7 @@ class PosteriorResult:
                  (("netcdf", "posterior.nc"), ("summary", "summary.json"), ("trace", "trace.png"),
                   ("pair", "pair.png"))}
         self.inference_data.to_netcdf(paths["netcdf"])
-        with open(paths["summary"], "w") as f:
-            json.dump(self.to_json(), f, indent=2)
+        output.write_json(paths["summary"], self.to_json())
         _plots(self, paths["trace"], paths["pair"])
         return paths
 

@@ -4,11 +4,17 @@
 folder that cannot be written to is reported at once (naming the option) rather than after
 minutes of work; `remove_if_empty` takes back a folder it created when the run then fails
 before writing anything.
+
+Every JSON file and document goes through `dumps` (`write_json` uses it): standard JSON only,
+with null where a number is NaN or infinite, written with the permissions of an ordinary new
+file (the umask's, typically readable by the group) rather than a temporary file's 0600.
 """
 
 import json
+import math
 import os
 import pathlib
+import secrets
 import tempfile
 
 import numpy as np
@@ -73,16 +79,49 @@ def write_npz(path, **arrays):
     np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
 
 
+def json_ready(value):
+    """`value` as plain JSON data: numpy arrays and scalars become lists and Python numbers,
+    tuples become lists, and every NaN or infinite float becomes None (null).
+
+    JSON has no NaN or Infinity; Python's `json` writes them as bare tokens that strict readers
+    (jq, JavaScript's `JSON.parse`, most other languages) reject. Where a writer knows why a
+    number is missing it says so in a field beside it; this function only removes the token.
+    Mappings keep their keys; anything else is returned unchanged (`json` rejects what it
+    cannot write).
+    """
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        return json_ready(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def dumps(payload):
+    """`payload` as indented UTF-8 JSON text, through `json_ready` (never a NaN or Infinity token)."""
+    return json.dumps(json_ready(payload), indent=2, ensure_ascii=False, allow_nan=False)
+
+
 def write_json(path, payload):
-    """Write `payload` as indented UTF-8 JSON, atomically (a partial file never replaces a good
-    one: the text goes to a temporary file in the same folder, which is then renamed)."""
+    """Write `payload` as `dumps` JSON, atomically: the text goes to a new file in the same folder,
+    which is then renamed over `path`, so a partial file never replaces a good one.
+
+    The new file is created with mode 0666 less the umask, as `open` would create it (a
+    `tempfile.mkstemp` file is 0600: readable by its owner only).
+    """
     path = pathlib.Path(path)
-    text = json.dumps(payload, indent=2, ensure_ascii=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    text = dumps(payload)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise

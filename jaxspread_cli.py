@@ -3,7 +3,7 @@
 It lives outside both packages because it imports both: `jaxspread` (the simulator, which never
 imports `fitting`) registers `simulate` and `params`, `fitting.cli` registers `fit` and `demo`.
 Every command prints an error as one line on stderr: exit status 2 for bad input, 1 for a run
-that failed, 130 for Ctrl-C.
+that failed, 130 for Ctrl-C; progress goes to stderr and results to stdout (`jaxspread.console`).
 """
 
 import argparse
@@ -58,20 +58,37 @@ def add_cache_options(parser):
     group.add_argument("--no-cache", action="store_true", help="compile everything anew, keep nothing")
 
 
+def _interrupted():
+    print("jaxspread: interrupted", file=sys.stderr, flush=True)
+    return 130
+
+
 def main(argv=None):
-    """Parse `argv` (default: `sys.argv[1:]`), run the command; returns the exit status."""
+    """Parse `argv` (default: `sys.argv[1:]`), run the command; returns the exit status.
+
+    The commands that run something (those with `--quiet` and `--json`: simulate, fit, demo) run
+    inside a `jaxspread.console.Console` (`args.console`): progress to stderr, results to stdout,
+    both to the output folder's run.log.
+    """
     try:
         args = build_parser().parse_args(argv)
         import jax
 
         from jaxspread import cache
+        from jaxspread.console import Console
 
         jax.config.update("jax_enable_x64", True)
         cache.enable(args.cache_dir, args.no_cache)
-        return args.handler(args)
+        if not hasattr(args, "json"):
+            return args.handler(args)
+        args.console = Console(quiet=args.quiet, json=args.json)
+        with args.console.capture():
+            try:
+                return args.handler(args)
+            except KeyboardInterrupt:
+                return _interrupted()
     except KeyboardInterrupt:
-        print("jaxspread: interrupted", file=sys.stderr, flush=True)
-        return 130
+        return _interrupted()
 
 
 if __name__ == "__main__":

@@ -13,6 +13,9 @@
 - `jaxspread demo [--out DIR]`: the main job on the bundled synthetic example data: the paper's
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
+- Both write `DIR/run.log` and take `--quiet`, `--json` (`SUMMARY_KEYS` of fit.json on stdout)
+  and `--overwrite` (`jaxspread.cli.add_output_options`): without it a DIR holding the outputs
+  of an earlier run is refused, except by `--resume`, which goes on with them.
 
 Every option and the data are checked before the output folder is created. Exit status 2 for
 bad options or data (one line naming the problem), 3 if the best fit stalled (no step lowers the
@@ -36,8 +39,9 @@ import time
 import numpy as np
 
 from jaxspread import output
-from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_set_option, elements, error,
-                           model_from_args, number)
+from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options, add_set_option,
+                           elements, error, model_from_args, number)
+from jaxspread.console import LOG_FILE
 
 from .data import DataError, load_curves
 
@@ -48,6 +52,12 @@ RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free"
 EXIT_STALLED = 3
 EXIT_CHECKS = 4  # converged, but a check of the result failed (`FitResult.checks`, `PosteriorResult.checks`)
 DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
+# The keys of fit.json that `--json` prints (left out: covariances, starts, profiles, curves).
+SUMMARY_KEYS = ("model", "data", "names", "values", "intervals", "intervals_open", "interval_ends", "combinations",
+                "std_errors", "std_error_reason", "onsets_s", "loss", "outcome", "message", "converged", "checks",
+                "n_data", "log_likelihood", "aic", "bic", "wall_time_s")
+POPULATION_KEYS = ("effects", "medians", "median_intervals", "spreads", "spread_intervals", "outcome", "message",
+                   "converged", "checks")
 
 
 class FitError(ValueError):
@@ -124,15 +134,21 @@ def load_state(args, path):
 
 
 def prepare(args, curves):
-    """Check every option against the data (and the state to resume), then create `--out`.
+    """Check every option against the data (and the state to resume), then create `--out` and
+    claim it (`output.claim_out_dir`: earlier outputs refused, or removed with --overwrite).
 
     **Returns:** (problem, state or None, output folder); `FitError` or `OutputError` before
     anything is created.
     """
+    if args.resume and args.overwrite:
+        raise FitError(f"--overwrite would remove the {STATE_FILE} that --resume continues from; give one of them")
     problem = build_problem(args, curves)
     _random_effects(args, problem)
     state = load_state(args, pathlib.Path(args.out) / STATE_FILE) if args.resume else None
     out, _ = output.prepare_out_dir(args.out)
+    if not args.resume:  # a resumed run goes on with the files of the run it continues
+        hint = " (or --resume to continue the fit)" if (out / STATE_FILE).is_file() else ""
+        output.claim_out_dir(out, args.overwrite, hint=hint)
     return problem, state, out
 
 
@@ -160,15 +176,35 @@ def run_fit(args, problem, state, out):
 
     result = fit(problem, solver=solver, search=search, intervals=None if args.no_intervals else Profiles(),
                  state=state, callback=save_state, progress=True)
-    payload = result.to_json()
-    payload["model"] = problem.model.name
-    payload["data"] = str(args.data)
-    output.write_json(out / "fit.json", payload)
+    output.write_json(out / "fit.json", fit_record(args, problem, result))
     plot_fit(problem, result, out / "fit.png")
     plot_waterfall(result, out / "waterfall.png")
     if result.profiles:
         plot_profiles(result, out / "profiles.png")
     return result
+
+
+def fit_record(args, problem, result):
+    """The content of fit.json: `FitResult.to_json` with the model and the data file."""
+    return {**result.to_json(), "model": problem.model.name, "data": str(args.data)}
+
+
+def fit_summary(args, problem, result, population=None, posterior=None):
+    """What `--json` prints of a fit: the `SUMMARY_KEYS` of fit.json, and those of the
+    population's and the posterior's results where they ran."""
+    record = fit_record(args, problem, result)
+    summary = {k: record[k] for k in SUMMARY_KEYS}
+    if population is not None:
+        summary["population"] = {k: population.to_json()[k] for k in POPULATION_KEYS}
+    if posterior is not None:
+        summary["posterior"] = {"intervals": posterior.intervals, "summary": posterior.summary,
+                                "checks": posterior.checks, "divergences": posterior.divergences}
+    return summary
+
+
+def fit_files(result):
+    """The files `run_fit` writes besides the state, fit.json first."""
+    return ["fit.json", "fit.png", "waterfall.png"] + (["profiles.png"] if result.profiles else [])
 
 
 # How a table marks an interval end that is not closed (`fitting.intervals.END_REASONS`).
@@ -270,6 +306,7 @@ def _guarded(command, args, work):
         problem, state, out = prepare(args, curves)
     except (FitError, DataError, output.OutputError, OSError) as e:
         return error(command, e)
+    args.console.open_log(out / LOG_FILE, append=args.resume)
     try:
         return work(curves, problem, state, out)
     except FitError as e:
@@ -292,8 +329,8 @@ def run_population(args, problem, result, out):
     payload["data"] = str(args.data)
     output.write_json(out / "population.json", payload)
     plot_population(problem, population, out / "population.png")
-    print("\npopulation (random effects on " + ", ".join(effects.names) + ")")
-    print(format_population(population))
+    args.console.result("\npopulation (random effects on " + ", ".join(effects.names) + ")",
+                        format_population(population))
     return population
 
 
@@ -306,17 +343,18 @@ def run_posterior(args, problem, result, out):
           flush=True)
     post = sample_posterior(problem, result, settings)
     paths = post.save(out / "posterior")
-    print(f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}")
+    lines = [f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}"]
     for name in problem.free:
         s, (lo, hi) = post.summary[name], post.intervals[name]
         prof = result.intervals.get(name)
         prof_text = "" if prof is None else _interval_text(*prof, result.intervals_open.get(name, (False, False)),
                                                             result.interval_ends.get(name))
-        print(f"{name:>18} {s['mean']:11.5g} {f'[{lo:.4g}, {hi:.4g}]':>26} {prof_text:>26} "
-              f"{s['r_hat']:6.3f} {s['ess_bulk']:6.0f}")
-    print(f"{post.gradients} gradients in {post.wall_time:.0f} s ({post.seconds_per_batch:.2f} s per batch of "
-          f"{settings.chains} chains), {post.divergences} divergences; wrote {paths['netcdf']}, summary.json, "
-          "trace.png, pair.png")
+        lines.append(f"{name:>18} {s['mean']:11.5g} {f'[{lo:.4g}, {hi:.4g}]':>26} {prof_text:>26} "
+                     f"{s['r_hat']:6.3f} {s['ess_bulk']:6.0f}")
+    lines.append(f"{post.gradients} gradients in {post.wall_time:.0f} s ({post.seconds_per_batch:.2f} s per batch "
+                 f"of {settings.chains} chains), {post.divergences} divergences; wrote {paths['netcdf']}, "
+                 "summary.json, trace.png, pair.png")
+    args.console.result(*lines)
     return post
 
 
@@ -334,21 +372,30 @@ def _cmd_fit(args):
             print(f"note: skipped line {s.row} ({s.reason})", flush=True)
         if problem.observables:
             print("observables besides the contact area: " + ", ".join(problem.observables), flush=True)
+        say = args.console.result
         result = run_fit(args, problem, state, out)
-        print(format_result(result))
-        print(f"wrote {out / 'fit.json'}, fit.png, waterfall.png" + (", profiles.png" if result.profiles else ""))
+        files = fit_files(result)
+        say(format_result(result), f"wrote {out / 'fit.json'}, " + ", ".join(files[1:]))
         status = exit_status(result)
+        summary = {}
         if getattr(args, "random_effects", None):
             population = run_population(args, problem, result, out)
-            print(f"wrote {out / 'population.json'}, population.png")
+            files += ["population.json", "population.png"]
+            say(f"wrote {out / 'population.json'}, population.png")
             if not population.converged:
-                print(f"population fit not converged ({population.outcome}): {population.message}", flush=True)
+                say(f"population fit not converged ({population.outcome}): {population.message}")
             status = status or population_status(population)
+            summary["population"] = population
         if getattr(args, "posterior", False):
             post = run_posterior(args, problem, result, out)
+            files += [name for name in output.OUTPUT_FILES if name.startswith("posterior/")]
             for check, text in post.checks.items():
-                print(f"CHECK FAILED (posterior {check}): {text}", flush=True)
+                say(f"CHECK FAILED (posterior {check}): {text}")
             status = status or (EXIT_CHECKS if post.checks else 0)
+            summary["posterior"] = post
+        if args.console.json:
+            args.console.document({**fit_summary(args, problem, result, **summary), "exit_status": status,
+                                   "out": str(out), "files": files + [STATE_FILE, LOG_FILE]})
         return status
 
     return _guarded("fit", args, work)
@@ -382,6 +429,7 @@ def _add_common(p):
     p.add_argument("--no-intervals", action="store_true",
                    help="skip the 95 %% profile-likelihood intervals (Gauss–Newton errors only)")
     p.add_argument("--resume", action="store_true", help=f"continue from DIR/{STATE_FILE}")
+    add_output_options(p)
 
 
 def add_fit(subparsers):
@@ -418,19 +466,24 @@ def _cmd_demo(args):
     args.data = example_data_path()
 
     def work(curves, problem, state, out):
-        print(f"bundled example data (synthetic, see README): {len(curves)} cells at densities "
-              f"{', '.join(f'{d:g}' for d in curves.densities)} µm⁻²\n")
+        say = args.console.result
+        say(f"bundled example data (synthetic, see README): {len(curves)} cells at densities "
+            f"{', '.join(f'{d:g}' for d in curves.densities)} µm⁻²\n")
         sigmoids = fit_sigmoids(curves)
-        print("the paper's analysis (Fig 2): sigmoid fit per cell, mean ± SEM per density")
-        print(format_table(summarize(curves, sigmoids)) + "\n")
+        say("the paper's analysis (Fig 2): sigmoid fit per cell, mean ± SEM per density",
+            format_table(summarize(curves, sigmoids)) + "\n")
         plot_summary(curves, sigmoids, out / "summary.png")
         result = run_fit(args, problem, state, out)
         truth = {n: getattr(Params(), n) for n in result.names}
-        print("\nfit (truth: the population median the synthetic cells were drawn around)")
-        print(format_result(result, truth))
-        print(f"\nwrote {out}/summary.png, fit.json, fit.png, waterfall.png"
-              + (", profiles.png" if result.profiles else "") + f" in {time.perf_counter() - t_start:.0f} s")
-        return exit_status(result)
+        files = ["summary.png", *fit_files(result)]
+        say("\nfit (truth: the population median the synthetic cells were drawn around)",
+            format_result(result, truth),
+            f"\nwrote {out}/{', '.join(files)} in {time.perf_counter() - t_start:.0f} s")
+        status = exit_status(result)
+        if args.console.json:
+            args.console.document({**fit_summary(args, problem, result), "truth": truth, "exit_status": status,
+                                   "out": str(out), "files": files + [STATE_FILE, LOG_FILE]})
+        return status
 
     return _guarded("demo", args, work)
 

@@ -10,7 +10,12 @@ cell_area_um2, tension_mN_per_m, protrusion_Pa, contact_radius_um, volume_um3, p
 for the discrete models and contact_area_um2_shift<k> with shifts; means over shifts),
 `shapes.npz` (t, r, z; pole first), `summary.json` (with the seconds spent compiling, running and
 writing), `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif` (not with
---no-gif): the save times a run reached, also when it failed or was interrupted.
+--no-gif): the save times a run reached, also when it failed or was interrupted; and `run.log`.
+
+What `simulate`, `fit` and `demo` share (`add_output_options`): progress on stderr (none with
+--quiet), results on stdout (with --json, one JSON summary instead), both in DIR/run.log
+(`jaxspread.console`); an output folder holding the files of an earlier run is refused unless
+--overwrite, which removes them first (`output.claim_out_dir`).
 
 Neither this module nor `jaxspread.plotting` imports matplotlib at module level: only the
 plotting functions do, when they run.
@@ -28,6 +33,7 @@ import time
 import numpy as np
 
 from . import output, plotting
+from .console import LOG_FILE
 from .params import FIELDS, Params, names, params_from_strings
 from .timeloop import MAX_ELEMENTS, MAX_RUN_STEPS, step_budget
 
@@ -87,6 +93,19 @@ ADHESION_HELP = ("continuum adhesion of brownian and protrusive-adhesion: the pa
 LOWER_REFERENCE_HELP = ("the area dividing A_c in Eq 11's lower branch: the run's own A_c,trans "
                         "(consistent, the paper's, the default) or A_trans_ref as given (fixed, the "
                         "reference code's; docs/model.md §4)")
+
+
+def add_output_options(parser):
+    """`--quiet` and `--json` (where the command's lines go: `jaxspread.console`), `--overwrite`."""
+    group = parser.add_argument_group("output")
+    group.add_argument("--overwrite", action="store_true",
+                       help="remove the outputs of an earlier run from the output folder first (without it, "
+                       "a folder holding them is refused); other files are left alone")
+    group.add_argument("--quiet", action="store_true",
+                       help=f"no progress on stderr ({LOG_FILE} in the output folder still gets it)")
+    group.add_argument("--json", action="store_true",
+                       help="print a JSON summary on stdout and nothing else (the result lines go to stderr "
+                       "like progress)")
 
 
 def add_model_options(parser):
@@ -336,8 +355,11 @@ def _cmd_simulate(args):
                         max_steps=args.max_steps)
         config = dataclasses.replace(config, progress=progress_every(config, args.t_end))
         out, created = output.prepare_out_dir(args.out)
+        output.claim_out_dir(out, args.overwrite)
     except ValueError as e:
         return error("simulate", e)
+    console = args.console
+    console.open_log(out / LOG_FILE)
     n_save = args.n_save or default_n_save(args.t_end)
     t_save = np.linspace(0.0, args.t_end, n_save)
     shifts = None if args.shifts is None else np.asarray(params.site_shift).reshape(-1)
@@ -350,13 +372,16 @@ def _cmd_simulate(args):
         with CompileClock() as clock:
             traj, interrupted = _run(params, model, t_save, config)
     except ValueError as e:  # the library's checks of the run as a whole (size, memory)
+        console.drop_log()
         output.remove_if_empty(created)
         return error("simulate", e)
     except KeyboardInterrupt:  # before the first chunk of steps: nothing computed
+        console.drop_log()
         output.remove_if_empty(created)
         return error("simulate", "before the first step; nothing written", EXIT_INTERRUPTED,
                      kind="interrupted")
     except (RuntimeError, MemoryError) as e:  # XLA errors (out of memory, ...) are RuntimeErrors
+        console.drop_log()
         output.remove_if_empty(created)
         return error("simulate", f"the run failed: {e}", EXIT_FAILED)
     wall = time.perf_counter() - t0
@@ -387,17 +412,17 @@ def _cmd_simulate(args):
         "compile_s": clock.seconds,
         "run_s": wall - clock.seconds,
         "output_s": writing,
-        "files": files + ["summary.json"],
+        "files": files + ["summary.json", LOG_FILE],
     }
     output.write_json(out / "summary.json", summary)
+    console.document(summary)
     reached = f"contact area {area_last:.2f} µm² at t = {t_last:g} s"
     wrote = f"wrote {', '.join(summary['files'])} to {out}"
     if interrupted:
         return error("simulate", f"{reached}; {wrote}", EXIT_INTERRUPTED, kind="interrupted")
     steps_text = f"{int(steps.min())}" if steps.size == 1 else f"{int(steps.min())}–{int(steps.max())}"
-    print(f"done: {steps_text} steps in {wall:.1f} s ({clock.seconds:.1f} s of it compiling); "
-          f"{reached}", flush=True)
-    print(wrote, flush=True)
+    console.result(f"done: {steps_text} steps in {wall:.1f} s ({clock.seconds:.1f} s of it compiling); {reached}",
+                   wrote)
     if status != Status.OK:
         return error("simulate", f"the run stopped early: {failure(traj, args.t_end, args.max_steps)}; "
                      f"last reached: {reached}", EXIT_FAILED)
@@ -429,7 +454,7 @@ def add_simulate(subparsers):
         help="simulate one model version; write trajectory.csv, shapes.npz, PNGs and a GIF",
         description="Simulate the spreading of one cell (units: µm, s, Pa, mN/m, µm⁻²) and write "
         "DIR/trajectory.csv, shapes.npz, summary.json, area.png, tension_protrusion.png, "
-        "shapes.png and spreading.gif (not with --no-gif). Exit status 1 if the run stopped early "
+        "shapes.png, spreading.gif (not with --no-gif) and run.log. Exit status 1 if the run stopped early "
         "and 130 if interrupted (what was computed is written in both cases), 2 for bad options.",
     )
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
@@ -456,4 +481,5 @@ def add_simulate(subparsers):
                    help="output directory (created if needed)")
     p.add_argument("--no-gif", action="store_true",
                    help="do not write spreading.gif (for batch runs; every other file is the same)")
+    add_output_options(p)
     p.set_defaults(handler=_cmd_simulate)

@@ -3,7 +3,8 @@
 `prepare_out_dir` is called after the options are checked and before any computing, so that a
 folder that cannot be written to is reported at once (naming the option) rather than after
 minutes of work; `remove_if_empty` takes back a folder it created when the run then fails
-before writing anything.
+before writing anything. `claim_out_dir` then keeps the outputs of an earlier run from mixing
+with the new ones (`--overwrite`).
 
 Every JSON file and document goes through `dumps` (`write_json` uses it): standard JSON only,
 with null where a number is NaN or infinite, written with the permissions of an ordinary new
@@ -22,6 +23,18 @@ import numpy as np
 
 class OutputError(ValueError):
     """An output folder that cannot be created or written to; the message names the option."""
+
+
+# Every file a `jaxspread` command (simulate, fit, demo) writes into its output folder: what
+# `claim_out_dir` looks for, and the only files it removes.
+OUTPUT_FILES = (
+    "trajectory.csv", "shapes.npz", "summary.json", "area.png", "tension_protrusion.png", "shapes.png",
+    "spreading.gif",  # simulate
+    "fit.json", "fit.png", "waterfall.png", "profiles.png", "fit_state.json", "population.json", "population.png",
+    "summary.png",  # fit and demo
+    "posterior/posterior.nc", "posterior/summary.json", "posterior/trace.png", "posterior/pair.png",  # --posterior
+    "run.log",  # every command
+)
 
 
 def prepare_out_dir(path, option="--out"):
@@ -50,6 +63,35 @@ def prepare_out_dir(path, option="--out"):
         remove_if_empty(created)
         raise OutputError(f"{option} {out}: cannot write to the directory ({error.strerror})") from None
     return out, created
+
+
+def earlier_outputs(out):
+    """The `OUTPUT_FILES` that are files in the folder `out`, in that order."""
+    return [name for name in OUTPUT_FILES if (pathlib.Path(out) / name).is_file()]
+
+
+def claim_out_dir(out, overwrite, option="--out", hint=""):
+    """Make sure no output of an earlier run in the folder `out` mixes with this run's.
+
+    Without `overwrite`, raises `OutputError` (naming --overwrite; `hint` is appended) if `out`
+    holds any `OUTPUT_FILES`: a run replaces only the files it writes, so, for example, the
+    profiles.png of an earlier fit would stay beside a new fit run with --no-intervals. With
+    `overwrite`, removes them (and their folders, such as posterior/, where then empty).
+    Other files are never touched.
+    """
+    out = pathlib.Path(out)
+    found = earlier_outputs(out)
+    if found and not overwrite:
+        shown = ", ".join(found[:4]) + (f" and {len(found) - 4} more" if len(found) > 4 else "")
+        raise OutputError(f"{option} {out} holds the outputs of an earlier run ({shown}); pass --overwrite to "
+                          f"replace them{hint}, or choose another {option}")
+    for name in found:
+        (out / name).unlink()
+    for folder in sorted({(out / name).parent for name in found} - {out}, key=lambda p: -len(p.parts)):
+        try:
+            folder.rmdir()
+        except OSError:  # holds other files
+            pass
 
 
 def remove_if_empty(created):

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from fitting import Curve, CurveSet, write_curves
-from fitting.cli import STATE_FILE, load_state
+from fitting.cli import STATE_FILE, SUMMARY_KEYS, load_state
+from jaxspread import output
 from jaxspread_cli import build_parser, main
 
 
@@ -89,6 +90,21 @@ def test_out_is_checked_before_fitting(out, message, data, capsys):
     assert f"--out {out}: {message}" in _one_line(capsys.readouterr().err)
 
 
+def test_earlier_outputs_are_refused_without_overwrite(data, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "fit.json").write_text("{}")
+    (out / STATE_FILE).write_text("{}")
+    assert main(_fit_argv(data, out)) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"--out {out} holds the outputs of an earlier run (fit.json, {STATE_FILE}); pass --overwrite" in line
+    assert "(or --resume to continue the fit)" in line
+    assert main(_fit_argv(data, out, "--resume", "--overwrite")) == 2
+    assert "--overwrite would remove the fit_state.json that --resume continues from" in _one_line(
+        capsys.readouterr().err)
+    assert sorted(p.name for p in out.iterdir()) == ["fit.json", STATE_FILE]
+
+
 @pytest.mark.parametrize("text", ["", "{not json", '{"options": {}}', "[]"])
 def test_corrupt_or_empty_state_is_one_line(text, data, tmp_path, capsys):
     out = tmp_path / "o"
@@ -120,7 +136,7 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
                             stderr=subprocess.PIPE, text=True, env=env, preexec_fn=interactive_sigint)
     saved = None
     try:
-        for line in proc.stdout:
+        for line in proc.stderr:  # the progress
             if line.startswith("  iteration   1"):
                 # The state of the iteration just printed is already on disk.
                 saved = json.loads((out / STATE_FILE).read_text())
@@ -131,13 +147,41 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
         proc.kill()
     assert saved is not None and saved["state"]["current"]["iteration"] >= 1, stderr[-3000:]
     assert proc.returncode == 130, stderr[-3000:]
-    lines = stderr.strip().splitlines()
-    assert lines == [f"jaxspread fit: interrupted: the last state is in {out / STATE_FILE} "
-                     "(continue with --resume)"]
+    assert stderr.strip().splitlines()[-1] == (f"jaxspread fit: interrupted: the last state is in "
+                                               f"{out / STATE_FILE} (continue with --resume)")
     state = load_state(build_parser().parse_args(argv + ["--resume"]), out / STATE_FILE)
     assert len(state["screening"]["x"]) == 4 and state["polished"] == []
     current = state["current"]
     assert current["iteration"] >= 1 and len(current["history"]) == current["iteration"] + 1
+
+
+@pytest.fixture(scope="module")
+def json_fit(tmp_path_factory):
+    """A short fit (4 starts, 1 iteration, 8 + 4 elements) with --quiet --json, in a subprocess."""
+    folder = tmp_path_factory.mktemp("json_fit")
+    data = folder / "data.csv"
+    write_curves(data, CurveSet((_curve(1000.0),)))
+    out = folder / "o"
+    argv = _fit_argv(data, out, "--starts", "4", "--polish", "1", "--max-iter", "1", "--no-intervals", "--quiet",
+                     "--json")
+    env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "3"}
+    proc = subprocess.run([sys.executable, "-m", "jaxspread", *argv], capture_output=True, text=True, env=env,
+                          timeout=900)
+    return proc, out, data
+
+
+def test_json_is_the_summary_of_fit_json_and_quiet_leaves_stderr_empty(json_fit):
+    proc, out, _ = json_fit
+    assert proc.stderr == ""
+    summary = json.loads(proc.stdout)
+    assert summary["exit_status"] == proc.returncode and summary["out"] == str(out)
+    record = json.loads((out / "fit.json").read_text())
+    assert {k: summary[k] for k in SUMMARY_KEYS} == {k: record[k] for k in SUMMARY_KEYS}
+    assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir())
+    assert set(summary["files"]) <= set(output.OUTPUT_FILES)
+    log = (out / "run.log").read_text()
+    assert "global search: 4 starts" in log and "  iteration   1" in log  # the progress
+    assert "parameter" in log and f"wrote {out / 'fit.json'}" in log  # and the results
 
 
 @pytest.mark.slow

@@ -31,7 +31,7 @@ TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]
 BASE_COLUMNS = ["time_s", "contact_area_um2", "cell_area_um2", "tension_mN_per_m", "protrusion_Pa",
                 "contact_radius_um", "volume_um3"]
 PLOTS = ["area.png", "tension_protrusion.png", "shapes.png", "spreading.gif"]
-FILES = ["trajectory.csv", "shapes.npz", "summary.json", *PLOTS]
+FILES = ["trajectory.csv", "shapes.npz", "summary.json", "run.log", *PLOTS]
 
 
 def interactive_sigint():
@@ -66,6 +66,13 @@ def _one_error_line(stderr, start):
     return lines[0]
 
 
+def _last_line(stderr, start):
+    """The last line on stderr (the error, after the progress lines), which starts with `start`."""
+    lines = stderr.strip().splitlines()
+    assert lines and lines[-1].startswith(start), stderr[-3000:]
+    return lines[-1]
+
+
 @pytest.fixture(scope="module")
 def protrusive_run(env, tmp_path_factory):
     out = tmp_path_factory.mktemp("simulate")
@@ -75,7 +82,10 @@ def protrusive_run(env, tmp_path_factory):
 def test_simulate_writes_its_files(protrusive_run):
     proc, out = protrusive_run
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stderr == ""
+    # Progress on stderr, results on stdout, both in run.log.
+    assert proc.stderr.startswith("jaxspread simulate: model protrusive") and "  step" in proc.stderr
+    assert proc.stdout.startswith("done: ") and "  step" not in proc.stdout
+    assert (out / "run.log").read_text() == proc.stderr + proc.stdout
     for name in FILES:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     for name in PLOTS[:3]:
@@ -94,6 +104,32 @@ def test_summary_splits_the_seconds(protrusive_run):
     assert 0 < summary["compile_s"] < summary["wall_s"]
     assert summary["run_s"] > 0 and summary["output_s"] > 0
     assert summary["compile_s"] + summary["run_s"] == pytest.approx(summary["wall_s"])
+
+
+def test_quiet_json_and_overwrite(env, protrusive_run, tmp_path):
+    # A folder with the outputs of an earlier fit and a file of the user's: --overwrite removes the
+    # former only; --quiet leaves stderr empty; --json makes stdout summary.json and nothing else.
+    for name in ("fit.json", "profiles.png", "posterior/summary.json", "notes.txt"):
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        (tmp_path / name).write_text("old")
+    proc = _run(env, "--model", "protrusive", *TINY, "--t-end", "5", "--out", str(tmp_path), "--overwrite",
+                "--quiet", "--json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stderr == ""
+    assert json.loads(proc.stdout) == json.loads((tmp_path / "summary.json").read_text())
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(FILES + ["notes.txt"])
+    log = (tmp_path / "run.log").read_text()
+    assert log.startswith("jaxspread simulate: model protrusive") and "  step" in log and "done: " in log
+
+
+def test_earlier_outputs_are_refused_without_overwrite(tmp_path, capsys):
+    (tmp_path / "fit.json").write_text("old")
+    assert main(["simulate", "--model", "protrusive", "--out", str(tmp_path)]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err, f"jaxspread simulate: error: --out {tmp_path} holds the outputs of an "
+                                         "earlier run (fit.json); pass --overwrite")
+    assert "compiling" not in captured.out + captured.err + line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fit.json"]
 
 
 def test_gif_has_a_frame_per_save_up_to_the_limit(protrusive_run):
@@ -173,7 +209,7 @@ def test_ctrl_c_stops_writes_the_trajectory_so_far_and_exits_130(env, protrusive
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=interactive_sigint)
     try:
-        for line in proc.stdout:
+        for line in proc.stderr:
             if line.startswith("  step"):
                 break
         sent = time.perf_counter()
@@ -183,7 +219,7 @@ def test_ctrl_c_stops_writes_the_trajectory_so_far_and_exits_130(env, protrusive
         proc.kill()
     assert proc.returncode == 130, stderr[-3000:]
     assert time.perf_counter() - sent < 60  # stops at the next chunk, then writes the files
-    line = _one_error_line(stderr, "jaxspread simulate: interrupted: contact area ")
+    line = _last_line(stderr, "jaxspread simulate: interrupted: contact area ")
     assert "at t = 0 s" not in line and f"to {tmp_path}" in line
     _, data = _read_csv(tmp_path / "trajectory.csv")
     assert 2 <= len(data["time_s"]) < 21 and np.all(np.isfinite(data["contact_area_um2"]))
@@ -193,9 +229,10 @@ def test_ctrl_c_stops_writes_the_trajectory_so_far_and_exits_130(env, protrusive
 
 
 def test_failed_run_writes_what_it_reached_with_plots_and_shifts(env, tmp_path):
-    # The discrete model, two site shifts in one batch, stopped by a given step budget.
+    # The discrete model, two site shifts in one batch, stopped by a given step budget; --quiet:
+    # the error is all there is on stderr.
     proc = _run(env, "--model", "discrete", *TINY, "--shifts", "2", "--t-end", "200", "--max-steps", "100",
-                "--out", str(tmp_path))
+                "--quiet", "--out", str(tmp_path))
     assert proc.returncode == 1, proc.stderr[-3000:]
     line = _one_error_line(proc.stderr, "jaxspread simulate: error: the run stopped early: ")
     assert "step budget" in line and "(raise --max-steps)" in line

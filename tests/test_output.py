@@ -40,3 +40,32 @@ def test_fit_result_save_goes_through_the_same_writer(tmp_path, umask_022, monke
     FitResult.__new__(FitResult).save(tmp_path / "fit.json")
     assert json.loads((tmp_path / "fit.json").read_text()) == {"loss": None, "aic": None}
     assert (tmp_path / "fit.json").stat().st_mode & 0o777 == 0o644
+
+
+def _touch(folder, *names):
+    for name in names:
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text("old")
+
+
+def test_claim_refuses_earlier_outputs_without_overwrite(tmp_path):
+    _touch(tmp_path, "fit.json", "run.log", "notes.txt")
+    with pytest.raises(output.OutputError, match=r"--out .* holds the outputs of an earlier run \(fit.json, run.log\); "
+                                                 r"pass --overwrite to replace them, or choose another --out"):
+        output.claim_out_dir(tmp_path, overwrite=False)
+    output.claim_out_dir(tmp_path / "nothing_there", overwrite=False)  # other files only, or none: fine
+    (tmp_path / "b").mkdir()
+    _touch(tmp_path / "b", "notes.txt", "data.csv")
+    output.claim_out_dir(tmp_path / "b", overwrite=False)
+
+
+def test_overwrite_removes_the_outputs_and_nothing_else(tmp_path):
+    _touch(tmp_path, "fit.json", "profiles.png", "fit_state.json", "posterior/summary.json", "notes.txt",
+           "other/fit.json")
+    (tmp_path / "b").mkdir()
+    _touch(tmp_path / "b", "posterior/summary.json", "posterior/mine.txt")
+    output.claim_out_dir(tmp_path, overwrite=True)
+    output.claim_out_dir(tmp_path / "b", overwrite=True)
+    left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert left == ["b/posterior/mine.txt", "notes.txt", "other/fit.json"]
+    assert not (tmp_path / "posterior").exists()

@@ -48,14 +48,14 @@ from .data import DataError, load_curves
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
 RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
-                  "n_free", "bond_width", "solver", "starts", "polish")
+                  "n_free", "bond_width", "solver", "starts", "polish", "seed")
 EXIT_STALLED = 3
 EXIT_CHECKS = 4  # converged, but a check of the result failed (`FitResult.checks`, `PosteriorResult.checks`)
 DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
 # The keys of fit.json that `--json` prints (left out: covariances, starts, profiles, curves).
 SUMMARY_KEYS = ("model", "data", "names", "values", "intervals", "intervals_open", "interval_ends", "combinations",
                 "std_errors", "std_error_reason", "onsets_s", "loss", "outcome", "message", "converged", "checks",
-                "n_data", "log_likelihood", "aic", "bic", "wall_time_s")
+                "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed")
 POPULATION_KEYS = ("effects", "medians", "median_intervals", "spreads", "spread_intervals", "outcome", "message",
                    "converged", "checks")
 
@@ -165,7 +165,7 @@ def run_fit(args, problem, state, out):
     from .solvers import LevenbergMarquardt, OptaxSolver
 
     solver = LevenbergMarquardt(max_iter=args.max_iter) if args.solver == "lm" else OptaxSolver(max_iter=args.max_iter)
-    search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts))
+    search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts), seed=args.seed)
     state_path = out / STATE_FILE
     if state is not None:
         done = len(state.get("polished", []))
@@ -185,8 +185,8 @@ def run_fit(args, problem, state, out):
 
 
 def fit_record(args, problem, result):
-    """The content of fit.json: `FitResult.to_json` with the model and the data file."""
-    return {**result.to_json(), "model": problem.model.name, "data": str(args.data)}
+    """The content of fit.json: `FitResult.to_json` with the model, the data file and the seed."""
+    return {**result.to_json(), "model": problem.model.name, "data": str(args.data), "seed": args.seed}
 
 
 def fit_summary(args, problem, result, population=None, posterior=None):
@@ -338,7 +338,8 @@ def run_posterior(args, problem, result, out):
     """NUTS around the fit's optimum (`fitting.sample_posterior`); writes DIR/posterior/."""
     from .posterior import Posterior, sample_posterior
 
-    settings = Posterior(chains=args.chains, warmup=args.posterior_samples, samples=args.posterior_samples)
+    settings = Posterior(chains=args.chains, warmup=args.posterior_samples, samples=args.posterior_samples,
+                         seed=args.seed)
     print(f"\nposterior: NUTS, {settings.chains} chains × ({settings.warmup} warm-up + {settings.samples}) draws",
           flush=True)
     post = sample_posterior(problem, result, settings)
@@ -426,6 +427,9 @@ def _add_common(p):
                    "bounds; 1: a local fit from the start; default %(default)s)")
     p.add_argument("--polish", type=number(1, 64, integer=True), default=3, metavar="K",
                    help="best starts refined by the local solver (default %(default)s)")
+    p.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0, metavar="N",
+                   help="seed of every random draw: the global search's scrambled Sobol' design and, with "
+                   "--posterior, the NUTS chains (default %(default)s; recorded in fit.json)")
     p.add_argument("--no-intervals", action="store_true",
                    help="skip the 95 %% profile-likelihood intervals (Gauss–Newton errors only)")
     p.add_argument("--resume", action="store_true", help=f"continue from DIR/{STATE_FILE}")

@@ -119,13 +119,43 @@ def test_resume_with_other_options_names_them(data, tmp_path, capsys):
     out.mkdir()
     args = build_parser().parse_args(_fit_argv(data, out, "--set", "t0=50"))
     options = {k: getattr(args, k) for k in ("data", "model", "free", "set", "bounds", "prior", "shifts",
-                                             "n_free", "bond_width", "solver", "starts", "polish")}
+                                             "n_free", "bond_width", "solver", "starts", "polish", "seed")}
     (out / STATE_FILE).write_text(json.dumps({"options": options, "state": {"screening": {"x": [], "loss": []}}}))
     assert main(_fit_argv(data, out, "--set", "t0=60", "--shifts", "1", "--resume")) == 2
     line = _one_line(capsys.readouterr().err)
     assert "written with other --set;" in line
     assert main(_fit_argv(data, out, "--free", "t0", "--solver", "optax", "--set", "t0=50", "--resume")) == 2
     assert "written with other --free, --solver;" in _one_line(capsys.readouterr().err)
+    assert main(_fit_argv(data, out, "--set", "t0=50", "--seed", "3", "--resume")) == 2
+    assert "written with other --seed;" in _one_line(capsys.readouterr().err)
+
+
+class Seen(Exception):
+    """Raised by a stand-in to stop the command once it has seen what it was given."""
+
+
+def test_seed_reaches_the_global_search_and_the_posterior(data, tmp_path, monkeypatch, capsys):
+    import fitting.cli as cli
+    import fitting.fitter
+    import fitting.posterior
+
+    seen = {}
+
+    def search_only(problem, search, **_):
+        seen["search"] = search.seed
+        raise Seen
+
+    def sampler_only(problem, result, settings):
+        seen["posterior"] = settings.seed
+        raise Seen
+
+    monkeypatch.setattr(fitting.fitter, "fit", search_only)
+    with pytest.raises(Seen):
+        cli.run_fit(build_parser().parse_args(_fit_argv(data, tmp_path, "--seed", "11")), None, None, tmp_path)
+    monkeypatch.setattr(fitting.posterior, "sample_posterior", sampler_only)
+    with pytest.raises(Seen):
+        cli.run_posterior(build_parser().parse_args(_fit_argv(data, tmp_path, "--seed", "12")), None, None, tmp_path)
+    assert seen == {"search": 11, "posterior": 12}
 
 
 def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, tmp_path):
@@ -163,7 +193,7 @@ def json_fit(tmp_path_factory):
     write_curves(data, CurveSet((_curve(1000.0),)))
     out = folder / "o"
     argv = _fit_argv(data, out, "--starts", "4", "--polish", "1", "--max-iter", "1", "--no-intervals", "--quiet",
-                     "--json")
+                     "--json", "--seed", "7")
     env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "3"}
     proc = subprocess.run([sys.executable, "-m", "jaxspread", *argv], capture_output=True, text=True, env=env,
                           timeout=900)
@@ -177,6 +207,7 @@ def test_json_is_the_summary_of_fit_json_and_quiet_leaves_stderr_empty(json_fit)
     assert summary["exit_status"] == proc.returncode and summary["out"] == str(out)
     record = json.loads((out / "fit.json").read_text())
     assert {k: summary[k] for k in SUMMARY_KEYS} == {k: record[k] for k in SUMMARY_KEYS}
+    assert record["seed"] == 7
     assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir())
     assert set(summary["files"]) <= set(output.OUTPUT_FILES)
     log = (out / "run.log").read_text()

@@ -48,14 +48,14 @@ from .data import DataError, load_curves
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
 RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
-                  "n_free", "bond_width", "solver", "starts", "polish", "seed")
+                  "n_free", "bond_width", "solver", "starts", "polish", "seed", "sigma_abs", "sigma_rel")
 EXIT_STALLED = 3
 EXIT_CHECKS = 4  # converged, but a check of the result failed (`FitResult.checks`, `PosteriorResult.checks`)
 DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
 # The keys of fit.json that `--json` prints (left out: covariances, starts, profiles, curves).
 SUMMARY_KEYS = ("model", "data", "names", "values", "intervals", "intervals_open", "interval_ends", "combinations",
                 "std_errors", "std_error_reason", "onsets_s", "loss", "outcome", "message", "converged", "checks",
-                "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed")
+                "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed", "error_model")
 POPULATION_KEYS = ("effects", "medians", "median_intervals", "spreads", "spread_intervals", "outcome", "message",
                    "converged", "checks")
 
@@ -84,7 +84,7 @@ def build_problem(args, curves):
     including ligand densities of the data outside the model's range."""
     from jaxspread import Config, Params, get_model, params_from_strings
 
-    from .problem import FitProblem
+    from .problem import ErrorModel, FitProblem
 
     try:
         options = {} if args.bond_width is None else {"bond_width": args.bond_width}
@@ -99,9 +99,11 @@ def build_problem(args, curves):
         except ValueError as e:
             raise FitError(f"{args.data}: {e}") from None
         config = Config() if args.n_free is None else Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4))
+        given = {"absolute": args.sigma_abs, "relative": args.sigma_rel}
+        errors = ErrorModel(**{k: v for k, v in given.items() if v is not None})
         return FitProblem(curves, model, free, start=start, config=config,
                           bounds=_split_pairs(args.bounds, "bounds"), priors=_split_pairs(args.prior, "prior"),
-                          shifts=args.shifts)
+                          shifts=args.shifts, errors=errors)
     except ValueError as e:
         raise FitError(str(e)) from None
 
@@ -185,8 +187,30 @@ def run_fit(args, problem, state, out):
 
 
 def fit_record(args, problem, result):
-    """The content of fit.json: `FitResult.to_json` with the model, the data file and the seed."""
-    return {**result.to_json(), "model": problem.model.name, "data": str(args.data), "seed": args.seed}
+    """The content of fit.json: `FitResult.to_json` with the model, the data file, the seed and
+    the error models."""
+    return {**result.to_json(), "model": problem.model.name, "data": str(args.data), "seed": args.seed,
+            "error_model": error_record(problem)}
+
+
+def error_record(problem):
+    """The error models of the fit: each observable's `absolute` a and `relative` b of
+    σ² = a² + (b·value)² (units of the observable), and how many contact-area frames gave their
+    own σ instead (the data's sigma_um2 column)."""
+    own = int(np.isfinite(problem.curves.padded_sigma()).sum())
+    record = {"contact_area": {"absolute": problem.errors.absolute, "relative": problem.errors.relative,
+                               "frames_with_own_sigma": own}}
+    for name, errors in problem.observables.items():
+        record[name] = {"absolute": errors.absolute, "relative": errors.relative}
+    return record
+
+
+def error_text(problem):
+    """The contact area's error model in one line, for the progress."""
+    e, own = problem.errors, int(np.isfinite(problem.curves.padded_sigma()).sum())
+    text = f"contact-area error model: σ² = ({e.absolute:g} µm²)² + ({e.relative:g}·A)²"
+    return text + (f"; {own} of {problem.curves.padded().mask.sum()} frames give their own σ (sigma_um2)"
+                   if own else "")
 
 
 def fit_summary(args, problem, result, population=None, posterior=None):
@@ -371,6 +395,7 @@ def _cmd_fit(args):
     def work(curves, problem, state, out):
         for s in curves.skipped:
             print(f"note: skipped line {s.row} ({s.reason})", flush=True)
+        print(error_text(problem), flush=True)
         if problem.observables:
             print("observables besides the contact area: " + ", ".join(problem.observables), flush=True)
         say = args.console.result
@@ -403,6 +428,8 @@ def _cmd_fit(args):
 
 
 def _add_common(p):
+    from .problem import ErrorModel
+
     p.add_argument("--free", default="s0,t0,sigma_prot_max", metavar="A,B,...",
                    help="parameters to fit, comma-separated (any Params field but rho_l, site_shift; "
                    "default: %(default)s)")
@@ -410,6 +437,12 @@ def _add_common(p):
     p.add_argument("--bounds", action="append", metavar="NAME=LO:HI", help="bounds of a free parameter")
     p.add_argument("--prior", action="append", metavar="NAME=VALUE:SDLOG",
                    help="log-normal prior on a free parameter (sd of the natural log)")
+    default = ErrorModel()
+    p.add_argument("--sigma-abs", type=number(0, 1000, lower_open=True), default=None, metavar="A",
+                   help=f"error model of the contact area, σ² = A² + (B·area)²: A in µm² (default {default.absolute:g})")
+    p.add_argument("--sigma-rel", type=number(0, 1), default=None, metavar="B",
+                   help=f"B of the error model, a fraction (default {default.relative:g}); a data column sigma_um2 "
+                   "gives frames their own σ instead")
     p.add_argument("--shifts", type=number(1, 64, integer=True), default=1, metavar="K",
                    help="site shifts averaged (discrete models; default: %(default)s)")
     p.add_argument("--n-free", type=elements, default=None, metavar="N",
@@ -477,6 +510,7 @@ def _cmd_demo(args):
         say("the paper's analysis (Fig 2): sigmoid fit per cell, mean ± SEM per density",
             format_table(summarize(curves, sigmoids)) + "\n")
         plot_summary(curves, sigmoids, out / "summary.png")
+        print(error_text(problem), flush=True)
         result = run_fit(args, problem, state, out)
         truth = {n: getattr(Params(), n) for n in result.names}
         files = ["summary.png", *fit_files(result)]

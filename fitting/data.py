@@ -2,12 +2,15 @@
 
 The file format is the long CSV of docs/numerics.md §5, one row per observation::
 
-    cell_id, ligand_density_per_um2, time_s, contact_area_um2[, cell_area_um2][, cell_height_um][, extra...]
+    cell_id, ligand_density_per_um2, time_s, contact_area_um2[, sigma_um2][, cell_area_um2][, cell_height_um][, extra...]
 
 Units: ligand density in molecules/µm², time in s, contact area in µm². Two optional columns are
 further observables of the same frames (`OBSERVABLE_COLUMNS`): the cell's total surface area
 A_cell (µm², the contact disk included) and its height (µm, top above the substrate); an empty
-value means "not measured in this frame" (NaN in `Curve.observed`). Other extra columns are kept
+value means "not measured in this frame" (NaN in `Curve.observed`). The optional column
+`sigma_um2` (`SIGMA_COLUMN`) is the standard deviation of that frame's measured contact area
+(µm², positive; `Curve.sigma`): the fit weighs the frame by it instead of by its error model;
+an empty value means "none given" (the error model's σ). Other extra columns are kept
 (as strings, per observation) and written back by `write_curves`, but nothing here interprets them.
 Rows of one cell need not be contiguous; within a cell, rows must be in strictly increasing time.
 
@@ -34,6 +37,7 @@ __all__ = [
     "MAX_PLAUSIBLE_AREA_UM2",
     "OBSERVABLE_COLUMNS",
     "REQUIRED_COLUMNS",
+    "SIGMA_COLUMN",
     "TIME_COLUMN",
     "Curve",
     "CurveSet",
@@ -51,6 +55,8 @@ AREA_COLUMN = "contact_area_um2"
 REQUIRED_COLUMNS = (CELL_COLUMN, DENSITY_COLUMN, TIME_COLUMN, AREA_COLUMN)
 # Optional observables of each frame: name (a `jaxspread.Trajectory` quantity) -> CSV column.
 OBSERVABLE_COLUMNS = {"cell_area": "cell_area_um2", "cell_height": "cell_height_um"}
+# Optional: the measurement's own standard deviation of each frame's contact area (µm²).
+SIGMA_COLUMN = "sigma_um2"
 
 # A neutrophil's maximal contact area is ~300 µm² (paper, Fig 2E); an area far above that is almost
 # certainly a pixel count or a different unit, which would silently wreck every fit downstream.
@@ -86,6 +92,8 @@ class Curve:
     - `extra`: extra CSV columns, column name -> one string per observation.
     - `observed`: further observables of the same frames (`OBSERVABLE_COLUMNS`), name -> values
       at `t` (read-only array, NaN where a frame was not measured).
+    - `sigma`: None, or the standard deviation of each frame's contact area, µm², at `t`
+      (read-only array, > 0, NaN where none is given: the fit's error model applies there).
     """
 
     cell_id: str
@@ -94,9 +102,16 @@ class Curve:
     area: np.ndarray
     extra: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
     observed: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    sigma: np.ndarray | None = None
 
     def __post_init__(self):
         t, area = _frozen_array(self.t), _frozen_array(self.area)
+        if self.sigma is not None:
+            sigma = _frozen_array(self.sigma)
+            if sigma.shape != t.shape or not np.all(np.isnan(sigma) | ((sigma > 0) & np.isfinite(sigma))):
+                raise ValueError(f"cell {self.cell_id!r}: sigma must be positive and finite (or NaN: none "
+                                 f"given) at each of the {t.size} observations")
+            object.__setattr__(self, "sigma", sigma)
         if t.ndim != 1 or t.shape != area.shape or t.size < 2:
             raise ValueError(
                 f"cell {self.cell_id!r}: t and area must be 1-D of equal length >= 2, "
@@ -181,6 +196,11 @@ class CurveSet:
         return tuple(dict.fromkeys(name for c in self.curves for name in c.extra))
 
     @property
+    def has_sigma(self) -> bool:
+        """Whether any frame gives its own contact-area σ (`Curve.sigma`)."""
+        return any(c.sigma is not None and np.any(np.isfinite(c.sigma)) for c in self.curves)
+
+    @property
     def observables(self) -> tuple[str, ...]:
         """The optional observables (`OBSERVABLE_COLUMNS`) measured in at least one frame."""
         return tuple(n for n in OBSERVABLE_COLUMNS
@@ -221,6 +241,16 @@ class CurveSet:
         mask = np.isfinite(values)
         return np.where(mask, values, 0.0), mask
 
+    def padded_sigma(self) -> np.ndarray:
+        """The frames' own contact-area σ (`Curve.sigma`), shaped like `padded()`; NaN where a
+        frame gives none and past the end of a curve."""
+        n_max = max(c.t.size for c in self.curves)
+        sigma = np.full((self.n_cells, n_max), np.nan)
+        for i, c in enumerate(self.curves):
+            if c.sigma is not None:
+                sigma[i, :c.t.size] = c.sigma
+        return sigma
+
 
 def _row_error(name: str, row: int, problem: str) -> DataError:
     return DataError(f"{name}: row {row}: {problem}")
@@ -251,6 +281,7 @@ class _CellRows:
         self.area: list[float] = []
         self.extra: list[tuple[str, ...]] = []
         self.observed: list[dict[str, float]] = []
+        self.sigma: list[float] = []
 
 
 def load_curves(path: str | os.PathLike) -> CurveSet:
@@ -264,8 +295,9 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
 
     **Raises:** `DataError` for a missing or empty file, a missing required column, a malformed,
     empty, non-numeric or non-finite value, a negative density or area, an area above
-    `MAX_PLAUSIBLE_AREA_UM2` (pixels instead of µm²?), times not strictly increasing within a
-    cell, duplicate times, a density that changes within a cell, or a cell with a single point.
+    `MAX_PLAUSIBLE_AREA_UM2` (pixels instead of µm²?), a `sigma_um2` that is not positive,
+    times not strictly increasing within a cell, duplicate times, a density that changes
+    within a cell, or a cell with a single point.
     """
     name = os.fspath(path)
     try:
@@ -283,6 +315,7 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
     index: dict[str, int] = {}
     extra_index: list[int] = []
     observable_index: dict[str, int] = {}
+    sigma_index: int | None = None
     cells: dict[str, _CellRows] = {}
     for row, line in enumerate(lines, start=1):
         stripped = line.strip()
@@ -310,7 +343,8 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
                     raise _row_error(name, row, problem)
             index = {h: i for i, h in enumerate(header)}
             observable_index = {n: index[c] for n, c in OBSERVABLE_COLUMNS.items() if c in index}
-            special = set(REQUIRED_COLUMNS) | set(OBSERVABLE_COLUMNS.values())
+            sigma_index = index.get(SIGMA_COLUMN)
+            special = set(REQUIRED_COLUMNS) | set(OBSERVABLE_COLUMNS.values()) | {SIGMA_COLUMN}
             extra_index = [i for i, h in enumerate(header) if h not in special]
             continue
 
@@ -362,8 +396,16 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
             observed[obs] = _parse_number(text, column, name, row) if text else math.nan
             if observed[obs] < 0:
                 raise _row_error(name, row, f"negative value {observed[obs]!r} in column {column!r}")
+        sigma = math.nan
+        if sigma_index is not None and fields[sigma_index].strip():
+            sigma = _parse_number(fields[sigma_index], SIGMA_COLUMN, name, row)
+            if not sigma > 0:
+                problem = (f"non-positive uncertainty {sigma!r} in column {SIGMA_COLUMN!r} (the contact "
+                           "area's standard deviation, µm², must be > 0; leave it empty for the error model's)")
+                raise _row_error(name, row, problem)
         cell.rows.append(row)
         cell.t.append(time)
+        cell.sigma.append(sigma)
         cell.area.append(area)
         cell.observed.append(observed)
         cell.extra.append(tuple(fields[i] for i in extra_index))
@@ -388,6 +430,7 @@ def load_curves(path: str | os.PathLike) -> CurveSet:
             area=cell.area,
             extra={n: tuple(e[j] for e in cell.extra) for j, n in enumerate(extra_names)},
             observed={n: [o[n] for o in cell.observed] for n in observable_index},
+            sigma=None if sigma_index is None else cell.sigma,
         )
         for cell_id, cell in cells.items()
     )
@@ -398,20 +441,22 @@ def write_curves(path: str | os.PathLike, curveset: CurveSet) -> None:
     """Write `curveset` as a long-format CSV that `load_curves` reads back exactly.
 
     Numbers are written with `repr` (shortest exact float64 round trip) and strings are quoted, so a
-    cell id such as ``#3`` is not mistaken for a comment. The observables' columns and then the
-    extra columns follow the required ones; a cell lacking one (or a frame not measured) gets
-    empty strings there.
+    cell id such as ``#3`` is not mistaken for a comment. `sigma_um2` (where any frame gives
+    one), the observables' columns and then the extra columns follow the required ones; a cell
+    lacking one (or a frame not measured) gets empty strings there.
     """
     extras = curveset.extra_columns
     observables = curveset.observables
+    sigma_column = (SIGMA_COLUMN,) if curveset.has_sigma else ()
     with open(os.fspath(path), "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, quoting=csv.QUOTE_NONNUMERIC)
-        writer.writerow(REQUIRED_COLUMNS + tuple(OBSERVABLE_COLUMNS[n] for n in observables) + extras)
+        writer.writerow(REQUIRED_COLUMNS + sigma_column + tuple(OBSERVABLE_COLUMNS[n] for n in observables) + extras)
         for c in curveset.curves:
             for j in range(c.t.size):
                 measured = [c.observed[n][j] if n in c.observed else math.nan for n in observables]
+                sigma = [c.sigma[j] if c.sigma is not None else math.nan] if sigma_column else []
                 writer.writerow(
                     [c.cell_id, c.density, float(c.t[j]), float(c.area[j])]
-                    + [float(v) if math.isfinite(v) else "" for v in measured]
+                    + [float(v) if math.isfinite(v) else "" for v in sigma + measured]
                     + [c.extra[n][j] if n in c.extra else "" for n in extras]
                 )

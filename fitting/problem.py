@@ -13,7 +13,8 @@ Every ligand density of the data is simulated in one `vmap` (the discrete model'
 lateral site shifts is the same `vmap`) on a uniform save grid; the simulated contact area at the
 observed times is a cubic Hermite interpolant of that grid, differentiable in both the parameters
 and the onsets. Residuals are weighted, (A_model − A_obs)/σ_obs with σ_obs² = a² + (r·A_obs)²
-(`ErrorModel`), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
+(`ErrorModel`), or the frame's own σ where the data give one (`Curve.sigma`, the CSV column
+sigma_um2), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
 
 Further observables of the same frames (the cell's surface area A_cell and its height, optional
 CSV columns, `fitting.data.OBSERVABLE_COLUMNS`) enter the same way, each with its own
@@ -58,6 +59,12 @@ class ErrorModel(eqx.Module):
 # (a confocal z step) and 3 %.
 OBSERVABLE_ERRORS = {"cell_area": ErrorModel(absolute=5.0, relative=0.02),
                      "cell_height": ErrorModel(absolute=0.2, relative=0.03)}
+
+
+def _sigma(errors, values, own):
+    """σ_obs of measured `values`: `own` (a frame's own σ) where it is not NaN, else the
+    `ErrorModel` `errors`' σ of the value."""
+    return jnp.where(jnp.isnan(own), errors.sigma(values), own)
 
 
 def hermite_interpolate(t0, dt, y, t):
@@ -155,7 +162,8 @@ class FitProblem:
       `Config()`; coarser settings are several % off, docs/validation.md §2).
     - `bounds`: optional {name: (lo, hi)} in interface units (logistic transform).
     - `priors`: optional {name: (value, sd_log)}: a log-normal prior, one extra residual.
-    - `errors`: the measurement `ErrorModel` of the contact area.
+    - `errors`: the measurement `ErrorModel` of the contact area, for the frames that do not
+      give their own σ (`Curve.sigma`).
     - `observables`: {name: ErrorModel} of the optional observables fitted besides the contact
       area ("cell_area", "cell_height"); default None: every one the data have, with
       `OBSERVABLE_ERRORS`; {} fits the contact area only.
@@ -254,7 +262,7 @@ class FitProblem:
     @property
     def n_data(self):
         """Number of observations (every observable's measured frames)."""
-        return int(sum(mask.sum() for _, mask, _ in self._measured()))
+        return int(sum(mask.sum() for _, mask, _, _ in self._measured()))
 
     @property
     def series(self):
@@ -341,13 +349,20 @@ class FitProblem:
 
         return areas
 
+    def area_sigma(self, curve):
+        """σ_obs (µm²) of each frame of `curve`'s contact area: the frame's own (`Curve.sigma`)
+        where it gives one, else the `errors` model's."""
+        own = np.full(curve.area.shape, np.nan) if curve.sigma is None else curve.sigma
+        return np.asarray(_sigma(self.errors, jnp.asarray(curve.area), jnp.asarray(own)))
+
     def _measured(self):
-        """[(values, mask, ErrorModel)] of each fitted observable, padded like `CurveSet.padded`."""
+        """[(values, mask, ErrorModel, own σ)] of each fitted observable, padded like
+        `CurveSet.padded`; the own σ (`Curve.sigma`; NaN: none given) is the contact area's."""
         pad = self.curves.padded()
-        out = [(pad.area, pad.mask, self.errors)]
+        out = [(pad.area, pad.mask, self.errors, self.curves.padded_sigma())]
         for name, errors in self.observables.items():
             values, mask = self.curves.padded_observed(name)  # False past each curve's end too
-            out.append((values, mask, errors))
+            out.append((values, mask, errors, np.full(values.shape, np.nan)))
         return out
 
     def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False):
@@ -359,13 +374,13 @@ class FitProblem:
         n_rows = self.n_curves if per_curve else len(self.densities)
         dt = t_grid[1] - t_grid[0]
         blocks = []
-        for o, (values, mask, errors) in enumerate(self._measured()):
-            def curve(t, y, ok, k, onset, errors=errors):
+        for o, (values, mask, errors, own) in enumerate(self._measured()):
+            def curve(t, y, own, ok, k, onset, errors=errors):
                 model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
-                return jnp.where(ok, (model - y) / errors.sigma(y), 0.0)
+                return jnp.where(ok, (model - y) / _sigma(errors, y, own), 0.0)
 
-            blocks.append(jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(values), jnp.asarray(mask),
-                                          o * n_rows + idx, onsets))
+            blocks.append(jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(values), jnp.asarray(own),
+                                          jnp.asarray(mask), o * n_rows + idx, onsets))
         return jnp.concatenate(blocks, axis=1)
 
     def prior_residuals(self, u):
@@ -380,12 +395,13 @@ class FitProblem:
 
     def data_mask(self):
         """Which entries of `residuals` are observations (True) rather than padding or priors."""
-        mask = np.concatenate([m for _, m, _ in self._measured()], axis=1).ravel()
+        mask = np.concatenate([m for _, m, _, _ in self._measured()], axis=1).ravel()
         return np.concatenate([mask, np.zeros(len(self.priors), bool)])
 
     def data_sigma(self):
         """σ_obs of the observations, in the order of `residuals`' entries where `data_mask`."""
         measured = self._measured()
-        sigma = np.concatenate([np.asarray(e.sigma(jnp.asarray(v))) for v, _, e in measured], axis=1)
-        mask = np.concatenate([m for _, m, _ in measured], axis=1)
+        sigma = np.concatenate([np.asarray(_sigma(e, jnp.asarray(v), jnp.asarray(own))) for v, _, e, own in measured],
+                               axis=1)
+        mask = np.concatenate([m for _, m, _, _ in measured], axis=1)
         return sigma.ravel()[mask.ravel()]

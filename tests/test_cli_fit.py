@@ -66,6 +66,24 @@ def test_option_errors_leave_no_output_folder(extra, message, data, tmp_path, ca
     assert not (tmp_path / "new").exists()
 
 
+def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
+    from fitting.cli import build_problem, load_curves
+
+    args = build_parser().parse_args(_fit_argv(data, tmp_path, "--sigma-abs", "0.5", "--sigma-rel", "0.1"))
+    problem = build_problem(args, load_curves(data))
+    assert (problem.errors.absolute, problem.errors.relative) == (0.5, 0.1)
+    default = build_problem(build_parser().parse_args(_fit_argv(data, tmp_path)), load_curves(data)).errors
+    assert (default.absolute, default.relative) == (2.0, 0.03)  # ErrorModel's
+    with pytest.raises(SystemExit):
+        main(_fit_argv(data, tmp_path / "o", "--sigma-abs", "0"))
+    assert "--sigma-abs: must be a number in (0, 1000]" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("cell_id,ligand_density_per_um2,time_s,contact_area_um2,sigma_um2\na,300,0,1,0.2\na,300,2,5,-1\n")
+    assert main(_fit_argv(bad, tmp_path / "o")) == 2
+    assert f"{bad}: row 3: non-positive uncertainty -1.0 in column 'sigma_um2'" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("density", [1e6, 30000.0])
 def test_densities_outside_the_models_range_are_rejected_up_front(density, tmp_path, capsys):
     path = tmp_path / "data.csv"
@@ -193,7 +211,7 @@ def json_fit(tmp_path_factory):
     write_curves(data, CurveSet((_curve(1000.0),)))
     out = folder / "o"
     argv = _fit_argv(data, out, "--starts", "4", "--polish", "1", "--max-iter", "1", "--no-intervals", "--quiet",
-                     "--json", "--seed", "7")
+                     "--json", "--seed", "7", "--sigma-abs", "3", "--sigma-rel", "0.05")
     env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "3"}
     proc = subprocess.run([sys.executable, "-m", "jaxspread", *argv], capture_output=True, text=True, env=env,
                           timeout=900)
@@ -208,6 +226,7 @@ def test_json_is_the_summary_of_fit_json_and_quiet_leaves_stderr_empty(json_fit)
     record = json.loads((out / "fit.json").read_text())
     assert {k: summary[k] for k in SUMMARY_KEYS} == {k: record[k] for k in SUMMARY_KEYS}
     assert record["seed"] == 7
+    assert record["error_model"] == {"contact_area": {"absolute": 3.0, "relative": 0.05, "frames_with_own_sigma": 0}}
     assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir())
     assert set(summary["files"]) <= set(output.OUTPUT_FILES)
     log = (out / "run.log").read_text()

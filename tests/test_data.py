@@ -167,3 +167,43 @@ def test_row_numbers_are_file_line_numbers(tmp_path):
 def test_pixel_threshold_is_inclusive_of_plausible_areas(tmp_path):
     text = HEADER + f"a,30,0,1\na,30,1,{MAX_PLAUSIBLE_AREA_UM2}\n"
     assert load_curves(_write(tmp_path, text)).curves[0].area[-1] == MAX_PLAUSIBLE_AREA_UM2
+
+
+SIGMA_HEADER = "cell_id,ligand_density_per_um2,time_s,contact_area_um2,sigma_um2\n"
+
+
+def test_sigma_column_gives_each_frame_its_own_uncertainty(tmp_path):
+    data = load_curves(_write(tmp_path, SIGMA_HEADER + "a,30,0,1,0.5\na,30,2,5,\nb,30,0,2,1e-3\nb,30,1,3,4\n"))
+    a, b = data.curves
+    assert a.sigma[0] == 0.5 and np.isnan(a.sigma[1])  # empty: the error model's σ
+    assert list(b.sigma) == [1e-3, 4.0]
+    assert data.has_sigma and data.curves[0].extra == {}  # not an extra column
+    padded = data.padded_sigma()
+    assert padded.shape == (2, 2) and padded[1, 1] == 4.0 and np.isnan(padded[0, 1])
+    assert not load_curves(_write(tmp_path, HEADER + "a,30,0,1\na,30,1,2\n", "plain.csv")).has_sigma
+
+
+def test_sigma_column_round_trips(tmp_path):
+    t = np.array([0.0, 1.0, 2.0])
+    data = CurveSet((Curve("a", 30.0, t, [1.0, 2.0, 3.0], sigma=[0.1, np.nan, 0.3]),
+                     Curve("b", 300.0, t, [1.0, 2.0, 3.0])))
+    write_curves(tmp_path / "s.csv", data)
+    back = load_curves(tmp_path / "s.csv")
+    assert back.curves[0].sigma[[0, 2]].tolist() == [0.1, 0.3] and np.isnan(back.curves[0].sigma[1])
+    assert np.all(np.isnan(back.curves[1].sigma))
+
+
+@pytest.mark.parametrize("value, fragment", [("0", "non-positive uncertainty 0.0"),
+                                             ("-1", "non-positive uncertainty -1.0"),
+                                             ("inf", "non-finite value 'inf'"),
+                                             ("nan", "non-finite value 'nan'"),
+                                             ("abc", "non-numeric value 'abc'")])
+def test_bad_sigma_names_the_row(tmp_path, value, fragment):
+    message = _expect_error(_write(tmp_path, SIGMA_HEADER + f"a,30,0,1,1\na,30,1,2,{value}\n"),
+                            "row 3", fragment, "'sigma_um2'")
+    assert "\n" not in message
+
+
+def test_curve_rejects_a_bad_sigma():
+    with pytest.raises(ValueError, match="sigma must be positive and finite"):
+        Curve("a", 30.0, [0.0, 1.0], [1.0, 2.0], sigma=[1.0, 0.0])

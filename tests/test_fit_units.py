@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from fitting import Curve, CurveSet, FitProblem, LevenbergMarquardt, OptaxSolver
+from fitting import Curve, CurveSet, ErrorModel, FitProblem, LevenbergMarquardt, OptaxSolver
 from fitting.problem import hermite_interpolate
 from jaxspread import Params
 from linear_stand_in import Linear
@@ -308,3 +308,22 @@ def test_profile_ends_open_at_the_search_box_and_where_the_simulation_fails():
         from fitting import profile_likelihood
 
         profile_likelihood(problem, result, "sigma_prot_max")
+
+
+def test_frames_with_their_own_sigma_are_weighted_by_it():
+    # Curve a gives σ for its first two frames (the rest, and curve b, use the error model).
+    t = np.arange(0.0, 40.0, 2.0)
+    own = np.full(t.size, np.nan)
+    own[:2] = [0.5, 7.0]
+    curves = CurveSet((Curve("a", 300.0, t, 2.0 * t, sigma=own), Curve("b", 3000.0, t[:12], 3.0 * t[:12])))
+    problem = FitProblem(curves, "protrusive", ("s0",), errors=ErrorModel(absolute=1.5, relative=0.1))
+    t_grid = jnp.asarray(problem.grid([0.0, 0.0]))
+    a = jnp.stack([2.0 * t_grid + 1.0, 3.0 * t_grid + 1.0])  # 1 µm² above the data
+    x = jnp.asarray(problem.pack(problem.start, [0.0, 0.0]))
+    r = np.asarray(problem.residuals(x, a, t_grid))[problem.data_mask()]
+    modelled = np.sqrt(1.5**2 + (0.1 * curves.curves[0].area) ** 2)
+    expected = np.where(np.isnan(own), modelled, own)
+    assert np.allclose(problem.area_sigma(curves.curves[0]), expected, rtol=1e-14)
+    assert np.allclose(r[:20], 1.0 / expected, rtol=1e-12)
+    assert np.allclose(problem.data_sigma()[:20], expected, rtol=1e-14)
+    assert np.allclose(r[20:], 1.0 / np.sqrt(1.5**2 + (0.3 * t[:12]) ** 2), rtol=1e-12)

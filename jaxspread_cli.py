@@ -7,15 +7,7 @@ that failed, 130 for Ctrl-C; progress goes to stderr and results to stdout (`jax
 """
 
 import argparse
-import importlib.metadata
 import sys
-
-
-def _version():
-    try:
-        return importlib.metadata.version("jaxspread")
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown (not installed)"
 
 
 class Parser(argparse.ArgumentParser):
@@ -30,13 +22,14 @@ def build_parser():
     """The argument parser of every command (each subparser sets its `handler`)."""
     from fitting.cli import add_demo, add_fit
     from jaxspread.cli import add_params, add_simulate
+    from jaxspread.provenance import version
 
     parser = Parser(
         prog="jaxspread",
         description="Differentiable axisymmetric Stokes simulator of immune-cell spreading "
         "(units: µm, s, Pa, mN/m).",
     )
-    parser.add_argument("--version", action="version", version=f"jaxspread {_version()}")
+    parser.add_argument("--version", action="version", version=f"jaxspread {version()}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_demo(subparsers)
     add_fit(subparsers)
@@ -68,10 +61,16 @@ def main(argv=None):
 
     The commands that run something (those with `--quiet` and `--json`: simulate, fit, demo) run
     inside a `jaxspread.console.Console` (`args.console`): progress to stderr, results to stdout,
-    both to the output folder's run.log.
+    both to the output folder's run.log. `args.command_line` (program name first) and
+    `args.started_utc` are the provenance of their output (`jaxspread.provenance`).
     """
+    from jaxspread.provenance import utc_now
+
+    started = utc_now()
+    command_line = ["jaxspread", *(sys.argv[1:] if argv is None else argv)]
     try:
         args = build_parser().parse_args(argv)
+        args.command_line, args.started_utc = command_line, started
         import jax
 
         from jaxspread import cache

@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 
-from jaxspread import output
+from jaxspread import output, provenance
 from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options, add_set_option,
                            elements, error, model_from_args, number)
 from jaxspread.console import LOG_FILE
@@ -55,7 +55,7 @@ DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_
 # The keys of fit.json that `--json` prints (left out: covariances, starts, profiles, curves).
 SUMMARY_KEYS = ("model", "data", "names", "values", "intervals", "intervals_open", "interval_ends", "combinations",
                 "std_errors", "std_error_reason", "onsets_s", "loss", "outcome", "message", "converged", "checks",
-                "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed", "error_model")
+                "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed", "error_model", "provenance")
 POPULATION_KEYS = ("effects", "medians", "median_intervals", "spreads", "spread_intervals", "outcome", "message",
                    "converged", "checks")
 
@@ -187,10 +187,16 @@ def run_fit(args, problem, state, out):
 
 
 def fit_record(args, problem, result):
-    """The content of fit.json: `FitResult.to_json` with the model, the data file, the seed and
-    the error models."""
+    """The content of fit.json: `FitResult.to_json` with the model, the data file, the seed, the
+    error models and the provenance."""
     return {**result.to_json(), "model": problem.model.name, "data": str(args.data), "seed": args.seed,
-            "error_model": error_record(problem)}
+            "error_model": error_record(problem), "provenance": run_provenance(args, problem)}
+
+
+def run_provenance(args, problem):
+    """The `provenance` entry of the files a fit writes (`jaxspread.provenance.record`); its end
+    time is now."""
+    return provenance.record(args.command_line, args.started_utc, problem.model, problem.config, data=args.data)
 
 
 def error_record(problem):
@@ -213,10 +219,10 @@ def error_text(problem):
                    if own else "")
 
 
-def fit_summary(args, problem, result, population=None, posterior=None):
-    """What `--json` prints of a fit: the `SUMMARY_KEYS` of fit.json, and those of the
-    population's and the posterior's results where they ran."""
-    record = fit_record(args, problem, result)
+def fit_summary(out, population=None, posterior=None):
+    """What `--json` prints of a fit: the `SUMMARY_KEYS` of the fit.json in `out` (as written),
+    and those of the population's and the posterior's results where they ran."""
+    record = json.loads((out / "fit.json").read_text(encoding="utf-8"))
     summary = {k: record[k] for k in SUMMARY_KEYS}
     if population is not None:
         summary["population"] = {k: population.to_json()[k] for k in POPULATION_KEYS}
@@ -348,9 +354,8 @@ def run_population(args, problem, result, out):
 
     effects = RandomEffects(_random_effects(args, problem))
     population = fit_population(problem, result, effects)
-    payload = population.to_json()
-    payload["model"] = problem.model.name
-    payload["data"] = str(args.data)
+    payload = {**population.to_json(), "model": problem.model.name, "data": str(args.data),
+               "provenance": run_provenance(args, problem)}
     output.write_json(out / "population.json", payload)
     plot_population(problem, population, out / "population.png")
     args.console.result("\npopulation (random effects on " + ", ".join(effects.names) + ")",
@@ -367,7 +372,7 @@ def run_posterior(args, problem, result, out):
     print(f"\nposterior: NUTS, {settings.chains} chains × ({settings.warmup} warm-up + {settings.samples}) draws",
           flush=True)
     post = sample_posterior(problem, result, settings)
-    paths = post.save(out / "posterior")
+    paths = post.save(out / "posterior", extra={"provenance": run_provenance(args, problem)})
     lines = [f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}"]
     for name in problem.free:
         s, (lo, hi) = post.summary[name], post.intervals[name]
@@ -420,7 +425,7 @@ def _cmd_fit(args):
             status = status or (EXIT_CHECKS if post.checks else 0)
             summary["posterior"] = post
         if args.console.json:
-            args.console.document({**fit_summary(args, problem, result, **summary), "exit_status": status,
+            args.console.document({**fit_summary(out, **summary), "exit_status": status,
                                    "out": str(out), "files": files + [STATE_FILE, LOG_FILE]})
         return status
 
@@ -519,7 +524,7 @@ def _cmd_demo(args):
             f"\nwrote {out}/{', '.join(files)} in {time.perf_counter() - t_start:.0f} s")
         status = exit_status(result)
         if args.console.json:
-            args.console.document({**fit_summary(args, problem, result), "truth": truth, "exit_status": status,
+            args.console.document({**fit_summary(out), "truth": truth, "exit_status": status,
                                    "out": str(out), "files": files + [STATE_FILE, LOG_FILE]})
         return status
 

@@ -196,15 +196,16 @@ class PosteriorResult:
                 "seconds_per_batch": self.seconds_per_batch, "max_steps": self.max_steps, "checks": self.checks,
                 "settings": dataclasses.asdict(self.posterior)}
 
-    def save(self, folder):
-        """Write posterior.nc (ArviZ NetCDF), summary.json, trace.png and pair.png into `folder`;
+    def save(self, folder, extra=None):
+        """Write posterior.nc (ArviZ NetCDF), summary.json (`to_json`, and the entries of the
+        mapping `extra`: the command line's provenance), trace.png and pair.png into `folder`;
         returns {what: path}."""
         os.makedirs(folder, exist_ok=True)
         paths = {k: os.path.join(folder, f) for k, f in
                  (("netcdf", "posterior.nc"), ("summary", "summary.json"), ("trace", "trace.png"),
                   ("pair", "pair.png"))}
         self.inference_data.to_netcdf(paths["netcdf"])
-        output.write_json(paths["summary"], self.to_json())
+        output.write_json(paths["summary"], {**self.to_json(), **(extra or {})})
         _plots(self, paths["trace"], paths["pair"])
         return paths
 

@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from . import output, plotting
+from . import output, plotting, provenance
 from .console import LOG_FILE
 from .params import FIELDS, Params, names, params_from_strings
 from .timeloop import MAX_ELEMENTS, MAX_RUN_STEPS, step_budget
@@ -405,6 +405,7 @@ def _cmd_simulate(args):
         "steps": steps.tolist(),
         "last_time_s": t_last,
         "last_contact_area_um2": area_last,
+        "last_state_reason": None if math.isfinite(t_last) else f"no save time was reached: {traj.message()}",
         # Seconds: wall_s is simulate's call, compile_s of it JAX's compiling (`CompileClock`),
         # run_s the rest (the steps and the host's work between chunks of them); output_s is
         # writing the files above, summary.json itself left out.
@@ -413,6 +414,7 @@ def _cmd_simulate(args):
         "run_s": wall - clock.seconds,
         "output_s": writing,
         "files": files + ["summary.json", LOG_FILE],
+        "provenance": provenance.record(args.command_line, args.started_utc, model, config),
     }
     output.write_json(out / "summary.json", summary)
     console.document(summary)

@@ -5,6 +5,7 @@ The data are one made-up curve (the checks concern the command, not the fit); on
 test compiles, at 8 + 4 elements, in a subprocess.
 """
 
+import hashlib
 import json
 import os
 import signal
@@ -219,13 +220,22 @@ def json_fit(tmp_path_factory):
 
 
 def test_json_is_the_summary_of_fit_json_and_quiet_leaves_stderr_empty(json_fit):
-    proc, out, _ = json_fit
+    proc, out, data = json_fit
     assert proc.stderr == ""
     summary = json.loads(proc.stdout)
     assert summary["exit_status"] == proc.returncode and summary["out"] == str(out)
     record = json.loads((out / "fit.json").read_text())
     assert {k: summary[k] for k in SUMMARY_KEYS} == {k: record[k] for k in SUMMARY_KEYS}
     assert record["seed"] == 7
+    prov = record["provenance"]
+    assert prov["data"]["sha256"] == hashlib.sha256(data.read_bytes()).hexdigest()
+    assert prov["command"].startswith(f"jaxspread fit {data} --model protrusive") and prov["command"].endswith("0.05")
+    assert prov["model"]["name"] == "protrusive" and prov["config"]["n_free"] == 8
+    assert prov["started_utc"] < prov["finished_utc"]
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("fit.json", STATE_FILE):  # as open() makes them, not 0600
+        assert (out / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
     assert record["error_model"] == {"contact_area": {"absolute": 3.0, "relative": 0.05, "frames_with_own_sigma": 0}}
     assert sorted(summary["files"]) == sorted(p.name for p in out.iterdir())
     assert set(summary["files"]) <= set(output.OUTPUT_FILES)

@@ -97,6 +97,19 @@ def test_simulate_writes_its_files(protrusive_run):
     assert sorted(summary["files"]) == sorted(FILES)
 
 
+def test_summary_records_its_provenance(protrusive_run):
+    _, out = protrusive_run
+    summary = json.loads((out / "summary.json").read_text())
+    record = summary["provenance"]
+    assert record["command"].startswith("jaxspread simulate --model protrusive --n-free 8")
+    assert record["model"]["name"] == "protrusive" and record["config"]["n_free"] == 8
+    assert record["started_utc"] < record["finished_utc"] and record["finished_utc"].endswith("+00:00")
+    assert summary["last_state_reason"] is None  # a reason only where last_time_s is null
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (out / "summary.json").stat().st_mode & 0o777 == 0o666 & ~umask  # as open() makes it, not 0600
+
+
 def test_summary_splits_the_seconds(protrusive_run):
     _, out = protrusive_run
     summary = json.loads((out / "summary.json").read_text())

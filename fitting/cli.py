@@ -32,9 +32,11 @@ the command's.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import pathlib
 import time
+import warnings
 
 import numpy as np
 
@@ -58,6 +60,28 @@ SUMMARY_KEYS = ("model", "data", "names", "values", "intervals", "intervals_open
                 "n_data", "log_likelihood", "aic", "bic", "wall_time_s", "seed", "error_model", "provenance")
 POPULATION_KEYS = ("effects", "medians", "median_intervals", "spreads", "spread_intervals", "outcome", "message",
                    "converged", "checks")
+
+
+# The optional packages an option needs: option -> (the extra that installs them, its modules).
+EXTRAS = {"posterior": ("posterior", ("blackjax", "arviz"))}
+
+
+def missing_extra(args):
+    """None if every optional package the given options need imports, else one line naming the
+    option, the missing package and the `pip install` that brings it (checked before any work,
+    so that a missing package is not a traceback after the fit)."""
+    for option, (extra, modules) in EXTRAS.items():
+        if not getattr(args, option, False):
+            continue
+        for module in modules:
+            try:
+                with warnings.catch_warnings():  # ArviZ 0.23 announces its 1.0 refactor on import
+                    warnings.simplefilter("ignore", FutureWarning)
+                    importlib.import_module(module)
+            except ImportError:
+                return (f"--{option} needs the optional packages {' and '.join(modules)}, and {module} cannot be "
+                        f"imported: pip install 'jaxspread[{extra}]'")
+    return None
 
 
 class FitError(ValueError):
@@ -397,6 +421,10 @@ def _random_effects(args, problem):
 
 
 def _cmd_fit(args):
+    missing = missing_extra(args)
+    if missing:
+        return error("fit", missing)
+
     def work(curves, problem, state, out):
         for s in curves.skipped:
             print(f"note: skipped line {s.row} ({s.reason})", flush=True)

@@ -85,6 +85,17 @@ def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("module", ["blackjax", "arviz"])
+def test_a_missing_extra_is_one_line_naming_the_install_before_any_work(module, data, tmp_path, monkeypatch,
+                                                                         capsys):
+    monkeypatch.setitem(sys.modules, module, None)  # `import module` now fails as if not installed
+    assert main(_fit_argv(data, tmp_path / "o", "--posterior")) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line == (f"jaxspread fit: error: --posterior needs the optional packages blackjax and arviz, and {module} "
+                    "cannot be imported: pip install 'jaxspread[posterior]'")
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("density", [1e6, 30000.0])
 def test_densities_outside_the_models_range_are_rejected_up_front(density, tmp_path, capsys):
     path = tmp_path / "data.csv"

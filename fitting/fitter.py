@@ -15,7 +15,9 @@ Steps:
 4. 95 % profile-likelihood intervals (`fitting.intervals.Profiles`), the default intervals,
    with the standard errors flagged where they disagree. Where a profile finds a lower loss,
    the local solver goes on from there and the intervals are redone (`fit`'s `restarts`), so
-   a reported value lies inside its own interval.
+   a reported value lies inside its own interval. Before the intervals, how rough the loss is
+   at the optimum (`fitting.roughness.Roughness`): on a loss rougher than the intervals'
+   resolution a profile's lower point within that roughness is reported, not restarted from.
 
 A result that fails one of these checks lists it in `FitResult.checks`.
 
@@ -37,6 +39,7 @@ from jaxspread import Status, output
 
 from .intervals import Profiles
 from .problem import FitProblem
+from .roughness import Roughness
 from .search import MultiStart, Screening, data_half_rise, search_box
 from .solvers import LevenbergMarquardt
 
@@ -277,8 +280,10 @@ class FitResult:
     - `identifiability`: the Gauss–Newton Fisher matrix F = JᵀJ of the free parameters (fit
       units, onsets marginalised) at the optimum: {"eigenvalues", "condition",
       "poorly_determined": [{"direction": {name: weight}, "eigenvalue", "se"}]} (`identifiability`).
+    - `roughness`: {free parameter: rms deviation of χ² from a parabola at the optimum}
+      (`fitting.roughness.Roughness`; in fit.json as `loss_roughness`).
     - `checks`: {check: message} of every check the result failed ("std_errors", "intervals",
-      "optimum"); empty when it passed them all. The CLI's exit status is 4 when a converged
+      "optimum", "loss_roughness"); empty when it passed them all. The CLI's exit status is 4 when a converged
       fit fails one.
     - `x`, `covariance_x`: the optimum and its Gauss–Newton covariance in fit units (onsets included).
     - `compile_seconds`, `run_seconds`: of `wall_time`, the seconds spent compiling the
@@ -330,6 +335,7 @@ class FitResult:
     identifiability: dict | None = None
     checks: dict = dataclasses.field(default_factory=dict)
     lower_point: dict | None = dataclasses.field(default=None, repr=False)
+    roughness: dict = dataclasses.field(default_factory=dict)
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
@@ -361,6 +367,7 @@ class FitResult:
             "model_curves": None if self.model_curves is None else np.asarray(self.model_curves).tolist(),
             "covariance_one_sided": self.one_sided, "restarts": self.restarts,
             "identifiability": self.identifiability, "lower_point": self.lower_point,
+            "loss_roughness": self.roughness,
         }
 
     def save(self, path):
@@ -409,7 +416,7 @@ def load_result(path) -> FitResult:
         result, std_error_reason=d.get("std_error_reason"), one_sided=d.get("covariance_one_sided", {}),
         interval_ends={k: tuple(v) for k, v in d.get("interval_ends", {}).items()},
         restarts=int(d.get("restarts", 0)), identifiability=d.get("identifiability"),
-        checks=d.get("checks", {}), lower_point=d.get("lower_point"))
+        checks=d.get("checks", {}), lower_point=d.get("lower_point"), roughness=d.get("loss_roughness", {}))
 
 
 def prepare(problem: FitProblem, max_steps=None, scale=1.0):
@@ -423,7 +430,8 @@ def prepare(problem: FitProblem, max_steps=None, scale=1.0):
 
 
 def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), intervals=Profiles(), *,
-        state=None, callback=None, progress=True, max_steps=None, restarts=3) -> FitResult:
+        state=None, callback=None, progress=True, max_steps=None, restarts=3,
+        roughness=Roughness()) -> FitResult:
     """Fit the free parameters and the curve onsets of `problem`: global search, polish, intervals.
 
     **Arguments:**
@@ -441,6 +449,10 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
       (`fitting.intervals.RESTART_CHI2`), the local solver goes on from that point with every
       unknown free and the intervals are redone, at most this often (`FitResult.restarts`);
       a lower point still found after the last is a failed check (`FitResult.checks`).
+    - `roughness`: `Roughness()` (default) measures how rough the loss is at the optimum,
+      before the intervals, and fails its check where it exceeds what the fit's claims need;
+      on such a loss a profile point lower by less than the roughness is reported (check
+      "optimum") but not restarted from: it is within the loss's resolution. None: not measured.
 
     **Returns:** a `FitResult`; its `outcome` is that of the best polished start (or of the
     last restart).
@@ -503,10 +515,18 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     box = search_box(problem, search.spread)
     for restart in range(restarts + 1):
         result = _finish(problem, objective, x, info, type(solver).__name__, starts, optima)
+        if roughness is not None:
+            result = _with_roughness(problem, objective, result, roughness, say)
         if intervals is not None:
             result = intervals.attach(problem, result, objective, box, progress)
         lower = result.lower_point
         if lower is None:
+            break
+        gain = 2.0 * (result.loss - lower["loss"])
+        if "loss_roughness" in result.checks and gain <= roughness.worst(result.roughness):
+            result = dataclasses.replace(result, checks={**result.checks, "optimum": (
+                f"{result.checks['optimum']}, lower by {gain:.3g} in χ²: within the loss's roughness "
+                f"({roughness.worst(result.roughness):.3g}), so not restarted from")})
             break
         if restart == restarts:  # the bound: say so rather than go on
             result = dataclasses.replace(result, checks={**result.checks, "optimum": (
@@ -523,6 +543,18 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
         x = np.asarray(x)
     return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0), restarts=restart,
                                compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds)
+
+
+def _with_roughness(problem, objective, result, roughness, say):
+    """`result` with its `roughness` measured at the optimum and the check "loss_roughness"."""
+    rough = roughness.measure(problem, objective, result.x)
+    say("loss roughness at the optimum (χ², rms about a parabola): "
+        + ", ".join(f"{n} {'—' if v is None else f'{v:.3g}'}" for n, v in rough.items()), flush=True)
+    checks = {k: v for k, v in result.checks.items() if k != "loss_roughness"}
+    message = roughness.check(rough)
+    if message is not None:
+        checks["loss_roughness"] = message
+    return dataclasses.replace(result, roughness=rough, checks=checks)
 
 
 def _finish(problem, objective, x, info, method, starts, optima):

@@ -429,3 +429,92 @@ def test_identifiability_names_the_poorly_determined_direction():
     assert "poorly determined" in format_result(result)
     # A well-conditioned fit names none.
     assert Linear(problem).result(problem).identifiability["poorly_determined"] == []
+
+
+# --- 11. a loss too rough for the fit's claims ----------------------------------------------------
+
+class RoughClosedForm:
+    """`ClosedForm` with a staircase in s0 about it: a sawtooth of ±1.5 µm² in contact area that
+    jumps by 3 µm² every 1e-3 µm of s0, on every frame (as one ring more or less moves a plateau)."""
+
+    def __init__(self, params, t):
+        import jax.numpy as jnp
+
+        from fitting.example import ClosedForm
+
+        base = ClosedForm(params, t)
+        u = params.s0 / 1e-3
+        self.contact_area = base.contact_area + 3.0 * (jnp.floor(u) - u + 0.5)[:, None] * (t[None, :] > 0)
+        self.status, self.steps = base.status, base.steps
+
+
+def _closed_form_problem(monkeypatch, simulator):
+    from fitting.example import closed_form_population
+
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: simulator)
+    curves, _ = closed_form_population(seed=0, spread=0.0, cells=1, densities=(300.0, 3000.0))
+    return FitProblem(curves, "protrusive", ("s0", "sigma_prot_max"), start=Params(s0=0.8, sigma_prot_max=3529.0),
+                      dt=1.0)
+
+
+def test_roughness_is_rounding_on_a_quadratic_loss_and_large_on_a_staircase(monkeypatch):
+    from fitting import Roughness
+    from fitting.fitter import prepare
+
+    problem = _problem()
+    linear = Linear(problem)
+    rough = Roughness().measure(problem, linear, linear.optimum())
+    chi2 = float(np.sum(linear.residuals(linear.optimum()) ** 2))
+    assert all(v < 1e-9 * chi2 for v in rough.values()), rough  # an exact parabola: rounding only
+    assert Roughness().check(rough) is None
+
+    problem = _closed_form_problem(monkeypatch, RoughClosedForm)
+    objective = prepare(problem)
+    x = problem.pack(problem.start, [float(c.t[0]) + 6.0 for c in problem.curves])
+    rough = Roughness().measure(problem, objective, x)
+    # ±0.15 % of s0 = 0.8 spans two steps of 3 µm² on some 120 frames of σ ≈ 1.5–5 µm².
+    assert rough["s0"] > 1.0 and rough["sigma_prot_max"] < 1e-6 * float(np.sum(objective.residuals(x) ** 2))
+    message = Roughness().check(rough)
+    assert message is not None and "s0" in message and "sigma_prot_max" not in message
+
+
+class ProfileMeetsLower:
+    """An `intervals` stub: every profile meets a point lower than the fit by `gain` in χ²."""
+
+    def __init__(self, gain):
+        self.gain, self.calls = gain, 0
+
+    def attach(self, problem, result, objective, box, progress=False):
+        self.calls += 1
+        lower = {"loss": result.loss - 0.5 * self.gain, "x": np.asarray(result.x).tolist()}
+        return dataclasses.replace(result, lower_point=lower, checks={
+            **result.checks, "optimum": f"a profile found a lower loss ({lower['loss']:.6g} < {result.loss:.6g})"})
+
+
+class Stays:
+    """A solver stub that stays at its start and calls it converged."""
+
+    def run(self, objective, x0, state=None, callback=None, progress=True):
+        r = objective.residuals(x0)
+        return x0, {"history": [0.5 * float(r @ r)], "iterations": 0, "converged": True, "outcome": "converged",
+                    "message": "converged (stub)", "residuals": r, "jacobian": objective.residuals_and_jacobian(x0)[1]}
+
+
+@pytest.mark.parametrize("simulator", ["smooth", "rough"])
+def test_a_lower_point_within_the_roughness_is_reported_not_restarted_from(monkeypatch, simulator):
+    from fitting.example import ClosedForm
+
+    problem = _closed_form_problem(monkeypatch, ClosedForm if simulator == "smooth" else RoughClosedForm)
+    stub = ProfileMeetsLower(gain=0.5)  # lower by 0.5 in χ²: above the 0.1 of a smooth loss
+    result = fit(problem, solver=Stays(), search=MultiStart(starts=1, polish=1), intervals=stub, progress=False,
+                 restarts=2)
+    if simulator == "smooth":  # below the limit: every lower point is chased, up to the bound
+        assert "loss_roughness" not in result.checks and result.restarts == 2 and stub.calls == 3
+        assert "after 2 restarts" in result.checks["optimum"]
+    else:
+        assert result.roughness["s0"] > 0.5 and "loss_roughness" in result.checks
+        assert result.restarts == 0 and stub.calls == 1
+        assert "within the loss's roughness" in result.checks["optimum"]
+        assert exit_status(result) != 0
+    saved = json.loads(json.dumps(result.to_json()))
+    assert set(saved["loss_roughness"]) == {"s0", "sigma_prot_max"}

@@ -1,0 +1,83 @@
+"""How rough the loss is at the optimum, on the scale at which the solver and the intervals work.
+
+A fit's "converged" (the Gauss–Newton model predicts no χ² decrease above 0.1) and its 95 %
+profile intervals (where χ² has risen by 3.84) presume a loss that is smooth on scales finer
+than the parameters' uncertainty. The discrete model's loss is not: whether one more ring bonds
+before the protrusion decays (Eq 13) is a threshold, and one ring more or less moves a plateau
+by 2πR_c·ρ^(−1/2) (1.7 µm² at 1000 µm⁻²) on every frame after it, a jump of 50–200 in χ² on the
+bundled example (docs/fitting.md, "How smooth the loss is"). On such a loss the optimum and the
+interval ends are determined only to about the size of the jumps, and a profile keeps meeting
+"lower" points that are just the other side of a jump.
+
+`Roughness` measures that at the optimum, cheaply (2·`points` + 1 losses per free parameter in
+batches), and says when it is too large for the fit's claims: a failed check, beside which
+`fit` does not restart from a profile point that is lower by less than the roughness.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .solvers import _residuals
+
+
+@dataclasses.dataclass(frozen=True)
+class Roughness:
+    """The rms deviation of χ² = ‖r‖² from a parabola along each free parameter at the optimum.
+
+    χ² is evaluated at x + kδ·e_i, k = −`points` … `points` (δ = `spacing` in fit units: 5e-4 is
+    0.05 % of a parameter fitted in log space, the onsets held), a parabola is fitted to each
+    parameter's values by least squares, and the roughness is the rms of its residuals with the
+    parabola's three coefficients taken off the degrees of freedom (χ² units; 0 for a quadratic
+    loss, up to rounding). The check fails where it exceeds `limit` (χ²): an optimum or an
+    interval end (Δχ² = 3.84) is then located only to about that, so that a Δχ² below it carries
+    no information about the data.
+    """
+
+    spacing: float = 5e-4
+    points: int = 3
+    limit: float = 1.0
+
+    def __post_init__(self):
+        if not (self.spacing > 0 and self.points >= 2 and self.limit > 0):
+            raise ValueError(f"Roughness needs spacing > 0, points >= 2 and limit > 0, got {self}")
+
+    def measure(self, problem, objective, x) -> dict:
+        """{free parameter: roughness in χ², or None where fewer than four losses are finite}."""
+        x = np.asarray(x, float)
+        offsets = self.spacing * np.arange(-self.points, self.points + 1)
+        k, names = offsets.size, problem.free
+        X = np.repeat(x[None], k * len(names), axis=0)
+        for i in range(len(names)):
+            X[i * k:(i + 1) * k, i] += offsets
+        chi2 = np.asarray([float(np.sum(np.square(r))) for r in _residuals(objective, X)])
+        out = {}
+        for i, name in enumerate(names):
+            c = chi2[i * k:(i + 1) * k]
+            ok = np.isfinite(c)
+            if ok.sum() < 4:
+                out[name] = None
+                continue
+            u = offsets[ok] / self.spacing  # well-scaled abscissae
+            fitted = np.polyval(np.polyfit(u, c[ok], 2), u)
+            out[name] = float(np.sqrt(np.sum((c[ok] - fitted) ** 2) / (ok.sum() - 3)))
+        return out
+
+    def worst(self, rough: dict) -> float:
+        """The largest finite roughness (χ²), 0 if none is."""
+        values = [v for v in rough.values() if v is not None]
+        return max(values, default=0.0)
+
+    def check(self, rough: dict) -> str | None:
+        """The failed check's message, or None if every parameter's roughness is within `limit`."""
+        bad = {n: v for n, v in rough.items() if v is not None and v > self.limit}
+        if not bad:
+            return None
+        listed = ", ".join(f"{n} {v:.3g}" for n, v in sorted(bad.items(), key=lambda kv: -kv[1]))
+        span = self.spacing * self.points
+        return (f"the loss is rough at the optimum: χ² departs from a parabola by {listed} (rms, over "
+                f"±{span:.2g} in fit units, ±{100 * span:.2g} % of a log parameter) against the {self.limit:g} "
+                "a fit's convergence (Δχ² 0.1) and its intervals (Δχ² 3.84) need, so the optimum and the "
+                "interval ends are located only to about that")

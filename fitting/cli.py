@@ -436,7 +436,7 @@ def _cmd_fit(args):
         files = fit_files(result)
         say(format_result(result), f"wrote {out / 'fit.json'}, " + ", ".join(files[1:]))
         status = exit_status(result)
-        summary = {}
+        stages = {}  # the population's and the posterior's results, for --json
         if getattr(args, "random_effects", None):
             population = run_population(args, problem, result, out)
             files += ["population.json", "population.png"]
@@ -444,16 +444,16 @@ def _cmd_fit(args):
             if not population.converged:
                 say(f"population fit not converged ({population.outcome}): {population.message}")
             status = status or population_status(population)
-            summary["population"] = population
+            stages["population"] = population
         if getattr(args, "posterior", False):
             post = run_posterior(args, problem, result, out)
             files += [name for name in output.OUTPUT_FILES if name.startswith("posterior/")]
             for check, text in post.checks.items():
                 say(f"CHECK FAILED (posterior {check}): {text}")
             status = status or (EXIT_CHECKS if post.checks else 0)
-            summary["posterior"] = post
+            stages["posterior"] = post
         if args.console.json:
-            args.console.document({**fit_summary(out, **summary), "exit_status": status,
+            args.console.document({**fit_summary(out, **stages), "exit_status": status,
                                    "out": str(out), "files": files + [STATE_FILE, LOG_FILE]})
         return status
 

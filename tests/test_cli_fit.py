@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -67,35 +68,6 @@ def test_option_errors_leave_no_output_folder(extra, message, data, tmp_path, ca
     assert not (tmp_path / "new").exists()
 
 
-def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
-    from fitting.cli import build_problem, load_curves
-
-    args = build_parser().parse_args(_fit_argv(data, tmp_path, "--sigma-abs", "0.5", "--sigma-rel", "0.1"))
-    problem = build_problem(args, load_curves(data))
-    assert (problem.errors.absolute, problem.errors.relative) == (0.5, 0.1)
-    default = build_problem(build_parser().parse_args(_fit_argv(data, tmp_path)), load_curves(data)).errors
-    assert (default.absolute, default.relative) == (2.0, 0.03)  # ErrorModel's
-    with pytest.raises(SystemExit):
-        main(_fit_argv(data, tmp_path / "o", "--sigma-abs", "0"))
-    assert "--sigma-abs: must be a number in (0, 1000]" in capsys.readouterr().err
-    bad = tmp_path / "bad.csv"
-    bad.write_text("cell_id,ligand_density_per_um2,time_s,contact_area_um2,sigma_um2\na,300,0,1,0.2\na,300,2,5,-1\n")
-    assert main(_fit_argv(bad, tmp_path / "o")) == 2
-    assert f"{bad}: row 3: non-positive uncertainty -1.0 in column 'sigma_um2'" in _one_line(capsys.readouterr().err)
-    assert not (tmp_path / "o").exists()
-
-
-@pytest.mark.parametrize("module", ["blackjax", "arviz"])
-def test_a_missing_extra_is_one_line_naming_the_install_before_any_work(module, data, tmp_path, monkeypatch,
-                                                                         capsys):
-    monkeypatch.setitem(sys.modules, module, None)  # `import module` now fails as if not installed
-    assert main(_fit_argv(data, tmp_path / "o", "--posterior")) == 2
-    line = _one_line(capsys.readouterr().err)
-    assert line == (f"jaxspread fit: error: --posterior needs the optional packages blackjax and arviz, and {module} "
-                    "cannot be imported: pip install 'jaxspread[posterior]'")
-    assert not (tmp_path / "o").exists()
-
-
 @pytest.mark.parametrize("density", [1e6, 30000.0])
 def test_densities_outside_the_models_range_are_rejected_up_front(density, tmp_path, capsys):
     path = tmp_path / "data.csv"
@@ -118,21 +90,6 @@ def test_zero_density_is_rejected_for_the_discrete_model(tmp_path, capsys):
 def test_out_is_checked_before_fitting(out, message, data, capsys):
     assert main(_fit_argv(data, out)) == 2
     assert f"--out {out}: {message}" in _one_line(capsys.readouterr().err)
-
-
-def test_earlier_outputs_are_refused_without_overwrite(data, tmp_path, capsys):
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "fit.json").write_text("{}")
-    (out / STATE_FILE).write_text("{}")
-    assert main(_fit_argv(data, out)) == 2
-    line = _one_line(capsys.readouterr().err)
-    assert f"--out {out} holds the outputs of an earlier run (fit.json, {STATE_FILE}); pass --overwrite" in line
-    assert "(or --resume to continue the fit)" in line
-    assert main(_fit_argv(data, out, "--resume", "--overwrite")) == 2
-    assert "--overwrite would remove the fit_state.json that --resume continues from" in _one_line(
-        capsys.readouterr().err)
-    assert sorted(p.name for p in out.iterdir()) == ["fit.json", STATE_FILE]
 
 
 @pytest.mark.parametrize("text", ["", "{not json", '{"options": {}}', "[]"])
@@ -158,6 +115,80 @@ def test_resume_with_other_options_names_them(data, tmp_path, capsys):
     assert "written with other --free, --solver;" in _one_line(capsys.readouterr().err)
     assert main(_fit_argv(data, out, "--set", "t0=50", "--seed", "3", "--resume")) == 2
     assert "written with other --seed;" in _one_line(capsys.readouterr().err)
+
+
+def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, tmp_path):
+    out = tmp_path / "o"
+    argv = _fit_argv(data, out, "--max-iter", "50", "--starts", "4")
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
+    proc = subprocess.Popen([sys.executable, "-m", "jaxspread", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=interactive_sigint)
+    saved = None
+    try:
+        for line in proc.stderr:  # the progress
+            if line.startswith("  iteration   1"):
+                # The state of the iteration just printed is already on disk.
+                saved = json.loads((out / STATE_FILE).read_text())
+                break
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert saved is not None and saved["state"]["current"]["iteration"] >= 1, stderr[-3000:]
+    assert proc.returncode == 130, stderr[-3000:]
+    assert stderr.strip().splitlines()[-1] == (f"jaxspread fit: interrupted: the last state is in "
+                                               f"{out / STATE_FILE} (continue with --resume)")
+    state = load_state(build_parser().parse_args(argv + ["--resume"]), out / STATE_FILE)
+    assert len(state["screening"]["x"]) == 4 and state["polished"] == []
+    current = state["current"]
+    assert current["iteration"] >= 1 and len(current["history"]) == current["iteration"] + 1
+
+
+def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
+    from fitting.cli import build_problem, load_curves
+
+    args = build_parser().parse_args(_fit_argv(data, tmp_path, "--sigma-abs", "0.5", "--sigma-rel", "0.1"))
+    problem = build_problem(args, load_curves(data))
+    assert (problem.errors.absolute, problem.errors.relative) == (0.5, 0.1)
+    default = build_problem(build_parser().parse_args(_fit_argv(data, tmp_path)), load_curves(data)).errors
+    assert (default.absolute, default.relative) == (2.0, 0.03)  # ErrorModel's
+    with pytest.raises(SystemExit):
+        main(_fit_argv(data, tmp_path / "o", "--sigma-abs", "0"))
+    assert "--sigma-abs: must be a number in (0, 1000]" in capsys.readouterr().err
+    bad = tmp_path / "bad.csv"
+    bad.write_text("cell_id,ligand_density_per_um2,time_s,contact_area_um2,sigma_um2\na,300,0,1,0.2\na,300,2,5,-1\n")
+    assert main(_fit_argv(bad, tmp_path / "o")) == 2
+    assert f"{bad}: row 3: non-positive uncertainty -1.0 in column 'sigma_um2'" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("module", ["blackjax", "arviz"])
+def test_a_missing_extra_is_one_line_naming_the_install_before_any_work(module, data, tmp_path, monkeypatch,
+                                                                         capsys):
+    # `import module` now fails as if it were not installed; the other is a stand-in (a real
+    # blackjax import would start JAX's backend in this process).
+    for name in ("blackjax", "arviz"):
+        monkeypatch.setitem(sys.modules, name, None if name == module else types.ModuleType(name))
+    assert main(_fit_argv(data, tmp_path / "o", "--posterior")) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line == (f"jaxspread fit: error: --posterior needs the optional packages blackjax and arviz, and {module} "
+                    "cannot be imported: pip install 'jaxspread[posterior]'")
+    assert not (tmp_path / "o").exists()
+
+
+def test_earlier_outputs_are_refused_without_overwrite(data, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "fit.json").write_text("{}")
+    (out / STATE_FILE).write_text("{}")
+    assert main(_fit_argv(data, out)) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"--out {out} holds the outputs of an earlier run (fit.json, {STATE_FILE}); pass --overwrite" in line
+    assert "(or --resume to continue the fit)" in line
+    assert main(_fit_argv(data, out, "--resume", "--overwrite")) == 2
+    assert "--overwrite would remove the fit_state.json that --resume continues from" in _one_line(
+        capsys.readouterr().err)
+    assert sorted(p.name for p in out.iterdir()) == ["fit.json", STATE_FILE]
 
 
 class Seen(Exception):
@@ -186,33 +217,6 @@ def test_seed_reaches_the_global_search_and_the_posterior(data, tmp_path, monkey
     with pytest.raises(Seen):
         cli.run_posterior(build_parser().parse_args(_fit_argv(data, tmp_path, "--seed", "12")), None, None, tmp_path)
     assert seen == {"search": 11, "posterior": 12}
-
-
-def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, tmp_path):
-    out = tmp_path / "o"
-    argv = _fit_argv(data, out, "--max-iter", "50", "--starts", "4")
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "TF_CPP_MIN_LOG_LEVEL": "3"}
-    proc = subprocess.Popen([sys.executable, "-m", "jaxspread", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=interactive_sigint)
-    saved = None
-    try:
-        for line in proc.stderr:  # the progress
-            if line.startswith("  iteration   1"):
-                # The state of the iteration just printed is already on disk.
-                saved = json.loads((out / STATE_FILE).read_text())
-                break
-        proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=300)
-    finally:
-        proc.kill()
-    assert saved is not None and saved["state"]["current"]["iteration"] >= 1, stderr[-3000:]
-    assert proc.returncode == 130, stderr[-3000:]
-    assert stderr.strip().splitlines()[-1] == (f"jaxspread fit: interrupted: the last state is in "
-                                               f"{out / STATE_FILE} (continue with --resume)")
-    state = load_state(build_parser().parse_args(argv + ["--resume"]), out / STATE_FILE)
-    assert len(state["screening"]["x"]) == 4 and state["polished"] == []
-    current = state["current"]
-    assert current["iteration"] >= 1 and len(current["history"]) == current["iteration"] + 1
 
 
 @pytest.fixture(scope="module")

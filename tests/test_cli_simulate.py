@@ -135,16 +135,6 @@ def test_quiet_json_and_overwrite(env, protrusive_run, tmp_path):
     assert log.startswith("jaxspread simulate: model protrusive") and "  step" in log and "done: " in log
 
 
-def test_earlier_outputs_are_refused_without_overwrite(tmp_path, capsys):
-    (tmp_path / "fit.json").write_text("old")
-    assert main(["simulate", "--model", "protrusive", "--out", str(tmp_path)]) == 2
-    captured = capsys.readouterr()
-    line = _one_error_line(captured.err, f"jaxspread simulate: error: --out {tmp_path} holds the outputs of an "
-                                         "earlier run (fit.json); pass --overwrite")
-    assert "compiling" not in captured.out + captured.err + line
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fit.json"]
-
-
 def test_gif_has_a_frame_per_save_up_to_the_limit(protrusive_run):
     _, out = protrusive_run
     _, data = _read_csv(out / "trajectory.csv")
@@ -279,6 +269,16 @@ def test_failure_suggests_more_steps_only_for_a_given_budget():
     assert failure(_trajectory(Status.MAX_STEPS, 100, 3.0), 5.0, max_steps=100).endswith("(raise --max-steps)")
     text = failure(_trajectory([Status.OK, Status.NONFINITE], [9, 9], [np.nan, 1.0]), 5.0, max_steps=100)
     assert "--max-steps" not in text and Status.NONFINITE.message in text
+
+
+def test_earlier_outputs_are_refused_without_overwrite(tmp_path, capsys):
+    (tmp_path / "fit.json").write_text("old")
+    assert main(["simulate", "--model", "protrusive", "--out", str(tmp_path)]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err, f"jaxspread simulate: error: --out {tmp_path} holds the outputs of an "
+                                         "earlier run (fit.json); pass --overwrite")
+    assert "compiling" not in captured.out + captured.err + line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fit.json"]
 
 
 @pytest.mark.parametrize(

@@ -8,7 +8,8 @@ One step (pure, fixed array shapes):
    adhesion (Eq 6) (Eq 4);
 4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity, by the
    `Config.step` strategy (`stepping`: linearly implicit by default);
-5. advection of the free-surface nodes by that velocity (Eq 20);
+5. advection of the free-surface nodes by that velocity (Eq 20), by its normal part only next to the
+   contact line (`contact_advection`, issue 27);
 6. the model's contact rule → new contact line, re-anchoring and redistribution of the nodes;
 7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
 
@@ -274,6 +275,35 @@ def _diagnostics(seg, r, z, params):
 LATCH_HORIZON = 200.0
 
 
+# The part of the free surface next to the contact line that is advected by its normal velocity
+# (`contact_advection`), as fractions of the curve parameter θ from the contact line (0) to the pole.
+NORMAL_ADVECTION = (1.0 / 6.0, 1.0 / 4.0)
+
+
+def contact_advection(seg):
+    """Per node, the weight w ∈ [0, 1] of normal-only advection: x ← x + Δt (u + w ((u·n) n − u)).
+
+    w = 1 for θ ≤ θ_pole/6, falling linearly to 0 at θ_pole/4 (`NORMAL_ADVECTION`; 24 elements:
+    the last four free nodes and half of the fifth; 12: the last two); full-velocity advection
+    (Eq 20) elsewhere. A fixed fraction of the curve's own parameter, so the region is the same
+    part of the curve at every resolution, and constants per node, so the step stays as smooth
+    in the parameters as the contact rule allows.
+
+    Why (issue 27, docs/numerics.md §8): the tangential part of the velocity changes no shape and
+    is undone by the redistribution, but next to a nearly vertical foot, where the flow runs down
+    the membrane toward the no-slip contact point, it carries the node next to the contact line
+    through z = 0 within one Courant step (the Courant rule bounds the normal displacement), and
+    the contact rule reads that as advance: an advance set by the step size, a drift and then a
+    folded contour at 10⁴ µm⁻². Why not everywhere: normal-only advection of the whole surface
+    made the discrete model's curve non-smooth in the parameters.
+    """
+    theta = np.asarray(seg.basis.theta, dtype=float) / float(seg.basis.theta[0])
+    lo, hi = NORMAL_ADVECTION
+    w = np.clip((hi - theta) / (hi - lo), 0.0, 1.0)
+    w[0] = w[-1] = 0.0  # the pole and the contact point have their own constraints
+    return w
+
+
 class Phase(eqx.Module):
     """Traced limits of one pass of the time loop (traced, so that the passes share one compile).
 
@@ -310,6 +340,7 @@ class Stepper:
         self.model, self.config = model, config
         self.boundary = _boundary(config.n_free, config.n_disk, config.stretch)
         self.seg = self.boundary.segments[0]
+        self.normal_only = jnp.asarray(contact_advection(self.seg))
 
     def start(self, params):
         r, z = resting_cell(self.seg, params)
@@ -340,8 +371,12 @@ class Stepper:
         dt, (ur, uz) = config.step.velocity(self.boundary, r, z, spectral, local, params.mu, tau, dt_limit,
                                             state.fraction)
 
-        r1 = (r + dt * ur).at[0].set(0.0)
-        z1 = (z + dt * uz).at[-1].set(0.0)
+        # Near the contact line the nodes move with the normal velocity only (`contact_advection`).
+        nr0, nz0 = geo.node_normals(seg, r, z)
+        w = self.normal_only
+        un = ur * nr0 + uz * nz0
+        r1 = (r + dt * (ur + w * (un * nr0 - ur))).at[0].set(0.0)
+        z1 = (z + dt * (uz + w * (un * nz0 - uz))).at[-1].set(0.0)
         theta_c, r_c, memory, rule_ok = model.contact.update(seg, (r, z), (r1, z1), state.memory, params, diag, dt)
         r2, z2 = geo.redistribute(seg, r1, z1, end_theta=theta_c)
         r2, z2 = r2.at[-1].set(r_c), z2.at[-1].set(0.0)

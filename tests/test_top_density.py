@@ -6,12 +6,14 @@ node next to the contact line is carried through the substrate in one step, and 
 rule reads that as advance: the advance depends on the step (none at half the step), the run
 drifts and then fails.
 
-Two fixes were tried and reverted, because each made the simulated curves non-smooth in the
-parameters (which a fit cannot live with): advecting the whole surface by its normal velocity
-(601c19a; the discrete model's ∂ΣA/∂s0 at s0 = 0.8 jumped at h = 1e-5), and only the nodes next
-to the contact line (7c5a9e1; the protrusive model's ∂loss/∂s0 in
-tests/test_trajectory_gradients.py moved from 52.0 at h = 1e-5 to 30.5 at h = 1e-7, where forward
-mode agrees). Until a fix keeps both, both tests are expected to fail (issue 27 is open).
+The fix (`timeloop.contact_advection`): the nodes next to the contact line move with their normal
+velocity only. It was reverted once because the protrusive model's ∂loss/∂s0 in
+tests/test_trajectory_gradients.py no longer matched central differences at h = 1e-5 at its one
+value of s0; over 25 values of s0 the kinks that such a step straddles are about twice as dense
+with it (13 of 25 agree at 1e-5, against 19 without; 25 of 25 at 1e-7 either way), so that test
+now steps at 1e-7 (docs/numerics.md §8). The CI test below is the mechanism at one state; the
+slow test is the issue's item 2, which still fails: from 7 to 30 s the contact line advances by
+stick-slip whose timing depends on mesh and step (−4.4 % at Δt/2, −4.8 % at 48 elements).
 """
 
 import jax
@@ -41,10 +43,9 @@ def _advance(fraction):
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
 
 
-OPEN = pytest.mark.xfail(strict=True, reason="issue 27 open: the contact line's advance depends on the step")
+OPEN = pytest.mark.xfail(strict=True, reason="issue 27 item 2: stick-slip at 7–30 s differs by 4–5 % across mesh and step")
 
 
-@OPEN
 def test_contact_advance_does_not_depend_on_the_step():
     """The contact line's advance per unit time from one state: the same for Δt and Δt/2 (to 1 nm/s).
 

@@ -433,8 +433,10 @@ def _cmd_simulate(args):
 
 def failure(traj, t_end, max_steps=None):
     """Why a run stopped, in the command line's terms. A step budget that runs out although the
-    library sized it (`max_steps` None) means the time step collapsed, which more steps do not
-    cure; only a budget given with --max-steps is worth raising."""
+    library sized it (`max_steps` None) is either a time step that collapsed, which more steps
+    do not cure, or a step that stayed small but went on (the Brownian zipper's plateau at
+    10⁴ µm⁻², docs/numerics.md §8): then the budget that would reach `t_end` at the pace so
+    far, with 10 % to spare, is suggested, if it is within `MAX_RUN_STEPS`."""
     from . import Status
 
     codes = np.atleast_1d(traj.status)
@@ -443,8 +445,13 @@ def failure(traj, t_end, max_steps=None):
     if max_steps:
         return f"{traj.message()} (raise --max-steps)"
     stopped = codes == Status.MAX_STEPS
-    return (f"the time step became too small: {int(np.max(np.atleast_1d(traj.steps)[stopped]))} "
-            f"steps reached only t = {float(np.min(np.atleast_1d(traj.fail_time)[stopped])):.3g} s "
+    steps = int(np.max(np.atleast_1d(traj.steps)[stopped]))
+    reached = float(np.min(np.atleast_1d(traj.fail_time)[stopped]))
+    needed = int(np.ceil(1.1 * steps * t_end / reached)) if reached > 0 else MAX_RUN_STEPS + 1
+    if needed <= MAX_RUN_STEPS:
+        return (f"the default step budget ran out: {steps} steps reached t = {reached:.3g} s of {t_end:g} s "
+                f"(a mean step of {reached / steps:.2g} s); at that pace --max-steps {needed} reaches the end")
+    return (f"the time step became too small: {steps} steps reached only t = {reached:.3g} s "
             f"of {t_end:g} s (check the parameters)")
 
 

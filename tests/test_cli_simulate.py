@@ -267,6 +267,10 @@ def test_failure_suggests_more_steps_only_for_a_given_budget():
     assert "--max-steps" not in text and "time step became too small" in text
     assert "1472 steps reached only t = 2e-07 s of 5 s" in text
     assert failure(_trajectory(Status.MAX_STEPS, 100, 3.0), 5.0, max_steps=100).endswith("(raise --max-steps)")
+    # A library-sized budget that runs out at a steady small step (Brownian, 10⁴ µm⁻², 600 s):
+    # 1.1 × 10112 × 600/340 = 19629.2 steps at that pace.
+    text = failure(_trajectory(Status.MAX_STEPS, 10112, 340.0), t_end=600.0)
+    assert "10112 steps reached t = 340 s of 600 s" in text and "--max-steps 19630 reaches the end" in text
     text = failure(_trajectory([Status.OK, Status.NONFINITE], [9, 9], [np.nan, 1.0]), 5.0, max_steps=100)
     assert "--max-steps" not in text and Status.NONFINITE.message in text
 

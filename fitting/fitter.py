@@ -551,7 +551,7 @@ def _with_roughness(problem, objective, result, roughness, say):
     say("loss roughness at the optimum (χ², rms about a parabola): "
         + ", ".join(f"{n} {'—' if v is None else f'{v:.3g}'}" for n, v in rough.items()), flush=True)
     checks = {k: v for k, v in result.checks.items() if k != "loss_roughness"}
-    message = roughness.check(rough)
+    message = roughness.check(rough, result.residual_variance)
     if message is not None:
         checks["loss_roughness"] = message
     return dataclasses.replace(result, roughness=rough, checks=checks)

@@ -1,8 +1,8 @@
 """How rough the loss is at the optimum, on the scale at which the solver and the intervals work.
 
 A fit's "converged" (the Gauss–Newton model predicts no χ² decrease above 0.1) and its 95 %
-profile intervals (where χ² has risen by 3.84) presume a loss that is smooth on scales finer
-than the parameters' uncertainty. The discrete model's loss is not: whether one more ring bonds
+profile intervals (where χ² has risen by 3.84·s², s² = χ²/(n − p): `fitting.intervals`) presume
+a loss that is smooth on scales finer than the parameters' uncertainty. The discrete model's loss is not: whether one more ring bonds
 before the protrusion decays (Eq 13) is a threshold, and one ring more or less moves a plateau
 by 2πR_c·ρ^(−1/2) (1.7 µm² at 1000 µm⁻²) on every frame after it, a jump of 50–200 in χ² on the
 bundled example (docs/fitting.md, "How smooth the loss is"). On such a loss the optimum and the
@@ -20,6 +20,7 @@ import dataclasses
 
 import numpy as np
 
+from .intervals import LEVEL_95
 from .solvers import _residuals
 
 
@@ -31,9 +32,9 @@ class Roughness:
     0.05 % of a parameter fitted in log space, the onsets held), a parabola is fitted to each
     parameter's values by least squares, and the roughness is the rms of its residuals with the
     parabola's three coefficients taken off the degrees of freedom (χ² units; 0 for a quadratic
-    loss, up to rounding). The check fails where it exceeds `limit` (χ²): an optimum or an
-    interval end (Δχ² = 3.84) is then located only to about that, so that a Δχ² below it carries
-    no information about the data.
+    loss, up to rounding). The check fails where it exceeds `limit` (χ², ten times the 0.1 of
+    the solver's convergence gate): the optimum is then located only to about the roughness, and
+    an interval end to about its ratio to the intervals' level 3.84·s².
     """
 
     spacing: float = 5e-4
@@ -70,14 +71,15 @@ class Roughness:
         values = [v for v in rough.values() if v is not None]
         return max(values, default=0.0)
 
-    def check(self, rough: dict) -> str | None:
-        """The failed check's message, or None if every parameter's roughness is within `limit`."""
+    def check(self, rough: dict, s2: float = 1.0) -> str | None:
+        """The failed check's message, or None if every parameter's roughness is within `limit`;
+        `s2` is the fit's residual variance, which scales the intervals' level."""
         bad = {n: v for n, v in rough.items() if v is not None and v > self.limit}
         if not bad:
             return None
         listed = ", ".join(f"{n} {v:.3g}" for n, v in sorted(bad.items(), key=lambda kv: -kv[1]))
         span = self.spacing * self.points
         return (f"the loss is rough at the optimum: χ² departs from a parabola by {listed} (rms, over "
-                f"±{span:.2g} in fit units, ±{100 * span:.2g} % of a log parameter) against the {self.limit:g} "
-                "a fit's convergence (Δχ² 0.1) and its intervals (Δχ² 3.84) need, so the optimum and the "
-                "interval ends are located only to about that")
+                f"±{span:.2g} in fit units, ±{100 * span:.2g} % of a log parameter), above {self.limit:g}: the "
+                f"optimum is located only to about that (convergence means Δχ² ≤ 0.1), the interval ends "
+                f"to about its ratio to their level, {LEVEL_95:g}·s² = {LEVEL_95 * s2:.3g} in χ²")

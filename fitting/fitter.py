@@ -43,7 +43,7 @@ from .roughness import Roughness
 from .search import MultiStart, Screening, data_half_rise, search_box
 from .solvers import LevenbergMarquardt
 
-__all__ = ["FitResult", "Objective", "Pinned", "Profile", "fit", "load_result", "profile_likelihood", "profile_path"]
+__all__ = ["FitResult", "Objective", "fit", "load_result", "prepare"]
 
 
 class Objective:

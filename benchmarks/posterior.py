@@ -2,7 +2,7 @@
 
     python benchmarks/posterior.py [--model discrete] [--n-free 8] [--t-end 150] [--chains 4]
                                    [--warmup 500] [--samples 500] [--gradient forward]
-                                   [--out DIR] [--json PATH] [--quick]
+                                   [--out DIR] [--json PATH] [--quick] [--stand-in] [--rescale]
 
 Synthetic curves of one cell (s0 = 0.7 µm, t0 = 50 s, σ_prot,max = 3200 Pa) at four IgG
 densities (100, 300, 1000, 3000 µm⁻²), simulated at the fit's own `Config(n_free, n_disk =
@@ -21,6 +21,15 @@ leapfrog gradients, batched gradients (one `vmap` over the chains) and seconds p
 `--out` saves the posterior (posterior.nc, summary.json, trace.png, pair.png); `--json PATH`
 writes the numbers. `--quick`: 2 densities, 40 s curves, 4 + 4 elements, no profiles, 2 chains
 of 6 + 4 iterations (a smoke run).
+
+`--stand-in`: the statistics of the method, not of the simulator: the closed-form stand-in
+`fitting.example.ClosedForm` replaces `fitting.problem.make_simulator` (as in
+benchmarks/population_coverage.py) for the data and the fit; it depends on s0 and σ_prot,max
+only, so those two are free (model name "protrusive", save grid dt = 1 s), and the truth is
+sampled from `closed_form_area` on a 0.1 s grid. Its loss is smooth and nearly quadratic in log
+units, so with flat priors there the credible and profile intervals should nearly agree.
+`--rescale`: σ_obs × √s² of the fit (`Posterior.error_scale`), the footing of the profile
+intervals, which rescale Δχ² by s²; without it the posterior takes the `ErrorModel` as known.
 """
 
 import argparse
@@ -31,6 +40,7 @@ import time
 import jax
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
+STAND_IN_TRUTH = {"s0": 0.7, "sigma_prot_max": 3200.0}  # ClosedForm depends on these two only
 DENSITIES = (100.0, 300.0, 1000.0, 3000.0)
 
 
@@ -47,6 +57,9 @@ def main():
     ap.add_argument("--out", help="folder for posterior.nc, summary.json, trace.png, pair.png")
     ap.add_argument("--json", help="write the numbers to this file")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--stand-in", action="store_true",
+                    help="the closed-form stand-in fitting.example.ClosedForm instead of the simulator")
+    ap.add_argument("--rescale", action="store_true", help="σ_obs × √s² of the fit, as the profile intervals")
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
@@ -66,25 +79,39 @@ def main():
     densities = (300.0, 3000.0) if quick else DENSITIES
     config = Config(n_free=n_free, n_disk=max(n_free // 2, 4))
     errors = ErrorModel(absolute=0.5, relative=0.03)
-    t, areas = true_areas(Params(**TRUTH), densities, config, t_end, model=args.model)
+    if args.stand_in:
+        import numpy as np
+
+        import fitting.problem
+        from fitting.example import ClosedForm, closed_form_area
+
+        fitting.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (docstring)
+        truth, model, dt = STAND_IN_TRUTH, "protrusive", 1.0
+        t = np.arange(0.0, t_end + 0.05, 0.1)  # fine, so that noisy_curves' linear interpolation is exact enough
+        areas = {rho: np.asarray(closed_form_area(truth["s0"], truth["sigma_prot_max"], rho, t)) for rho in densities}
+    else:
+        truth, model, dt = TRUTH, args.model, 2.0
+        t, areas = true_areas(Params(**TRUTH), densities, config, t_end, model=args.model)
     data, onsets = noisy_curves(t, areas, errors, args.seed, t_end - 10.0)
-    problem = FitProblem(data, args.model, tuple(TRUTH), start=Params(**TRUTH), config=config, errors=errors)
+    problem = FitProblem(data, model, tuple(truth), start=Params(**truth), config=config, errors=errors, dt=dt)
 
     t0 = time.perf_counter()
     result = fit(problem, search=MultiStart(starts=1, polish=1), intervals=None if quick else Profiles(),
                  progress=True)
     fit_time = time.perf_counter() - t0
-    settings = (Posterior(chains=2, warmup=6, samples=4, chunk=5, seed=args.seed, gradient=args.gradient) if quick
+    scale = math.sqrt(result.residual_variance) if args.rescale else 1.0
+    settings = (Posterior(chains=2, warmup=6, samples=4, chunk=5, seed=args.seed, gradient=args.gradient,
+                          error_scale=scale) if quick
                 else Posterior(chains=args.chains, warmup=args.warmup, samples=args.samples, seed=args.seed,
-                               gradient=args.gradient))
+                               gradient=args.gradient, error_scale=scale))
     post = sample_posterior(problem, result, settings, progress=True)
     if args.out:
         post.save(args.out)
 
     rows = {}
-    for name in TRUTH:
+    for name in truth:
         s = post.summary[name]
-        rows[name] = {"truth": TRUTH[name], "fit": result.values[name],
+        rows[name] = {"truth": truth[name], "fit": result.values[name],
                       "profile": list(result.intervals.get(name, (math.nan, math.nan))),
                       "profile_open": list(result.intervals_open.get(name, (False, False))),
                       "mean": s["mean"], "credible": [s["q2.5"], s["q97.5"]], "r_hat": s["r_hat"],
@@ -96,7 +123,9 @@ def main():
     onset_ess = min(post.summary[f"onset[{c}]"]["ess_bulk"] for c in post.cells)
     onset_rhat = max(post.summary[f"onset[{c}]"]["r_hat"] for c in post.cells)
 
-    print(f"\n{args.model} model, {n_free} + {config.n_disk} elements, {len(densities)} curves "
+    what = ("closed-form stand-in (fitting.example.ClosedForm)" if args.stand_in
+            else f"{args.model} model, {n_free} + {config.n_disk} elements")
+    print(f"\n{what}, {len(densities)} curves "
           f"({', '.join(f'{d:g}' for d in densities)} µm⁻²) of {t_end - 4:.0f} s, {settings.chains} chains × "
           f"({settings.warmup} warm-up + {settings.samples}) iterations, {settings.gradient}-mode gradients")
     print(f"{'parameter':15s} {'truth':>8s} {'fit':>8s} {'profile 95 %':>21s} {'posterior mean':>14s} "
@@ -116,7 +145,8 @@ def main():
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"rows": rows, "cost": cost, "onsets_true": onsets,
-                       "settings": {"model": args.model, "n_free": n_free, "n_disk": config.n_disk,
+                       "settings": {"model": model, "stand_in": args.stand_in, "error_scale": scale,
+                                    "n_free": n_free, "n_disk": config.n_disk,
                                     "t_end": t_end, "densities": list(densities), "chains": settings.chains,
                                     "warmup": settings.warmup, "samples": settings.samples,
                                     "gradient": settings.gradient}}, f, indent=2)

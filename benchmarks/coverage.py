@@ -121,8 +121,9 @@ def main(argv=None):
     summary["fits"] = {"outcomes": outcomes, "checks_failed": failed, "restarts": sum(r["restarts"] for r in rows),
                        "median_seconds": float(np.median([r["seconds"] for r in rows])),
                        "mean_residual_variance": float(np.mean([r["residual_variance"] for r in rows]))}
-    print(f"outcomes {outcomes}; failed checks {failed or 'none'}; restarts {summary['fits']['restarts']}; "
-          f"mean s² {summary['fits']['mean_residual_variance']:.3f}; median {summary['fits']['median_seconds']:.1f} s a fit")
+    fits = summary["fits"]
+    print(f"outcomes {outcomes}; failed checks {failed or 'none'}; restarts {fits['restarts']}; "
+          f"mean s² {fits['mean_residual_variance']:.3f}; median {fits['median_seconds']:.1f} s a fit")
     if args.json:
         print(json.dumps(summary))
 

@@ -304,7 +304,9 @@ class DiscreteContact(ContactRule):
     def __check_init__(self):
         if self.distance not in ("euclidean", "height"):
             raise ValueError(f'DiscreteContact.distance must be "euclidean" or "height", got {self.distance!r}')
-        if not np.all(np.asarray(self.bond_width) > 0):
+        # A traced width (a model built inside a jitted function, to sweep widths in one compile)
+        # has no value to check here.
+        if not isinstance(self.bond_width, jax.core.Tracer) and not np.all(np.asarray(self.bond_width) > 0):
             raise ValueError(f"bond_width must be > 0 µm, got {self.bond_width}")
         if not (self.max_density > 0 and self.max_radius > 0 and self.window > 0):
             raise ValueError("max_density, max_radius and window must be > 0")

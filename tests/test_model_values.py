@@ -35,6 +35,11 @@ def test_bad_compositions_and_names_raise_clear_errors():
         js.get_model("zipper")
     with pytest.raises(ValueError, match="bond_width must be > 0"):
         js.get_model("discrete", bond_width=-1.0)
+    # A width traced inside jit (tests/test_convergence.py sweeps widths in one compile) has no
+    # value to check: the model builds.
+    import jax
+
+    assert float(jax.jit(lambda w: js.get_model("discrete", bond_width=w).contact.bond_width)(2e-4)) == 2e-4
 
 
 def test_the_protrusion_clock_belongs_to_the_discrete_contact_rule():

@@ -523,10 +523,11 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
         if lower is None:
             break
         gain = 2.0 * (result.loss - lower["loss"])
-        if "loss_roughness" in result.checks and gain <= roughness.worst(result.roughness):
+        rough = roughness.worst(result.roughness) if "loss_roughness" in result.checks else 0.0
+        if gain <= rough:
             result = dataclasses.replace(result, checks={**result.checks, "optimum": (
                 f"{result.checks['optimum']}, lower by {gain:.3g} in χ²: within the loss's roughness "
-                f"({roughness.worst(result.roughness):.3g}), so not restarted from")})
+                f"({rough:.3g}), so not restarted from")})
             break
         if restart == restarts:  # the bound: say so rather than go on
             result = dataclasses.replace(result, checks={**result.checks, "optimum": (

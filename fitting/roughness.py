@@ -2,12 +2,12 @@
 
 A fit's "converged" (the Gauss–Newton model predicts no χ² decrease above 0.1) and its 95 %
 profile intervals (where χ² has risen by 3.84·s², s² = χ²/(n − p): `fitting.intervals`) presume
-a loss that is smooth on scales finer than the parameters' uncertainty. The discrete model's loss is not: whether one more ring bonds
-before the protrusion decays (Eq 13) is a threshold, and one ring more or less moves a plateau
-by 2πR_c·ρ^(−1/2) (1.7 µm² at 1000 µm⁻²) on every frame after it, a jump of 50–200 in χ² on the
-bundled example (docs/fitting.md, "How smooth the loss is"). On such a loss the optimum and the
-interval ends are determined only to about the size of the jumps, and a profile keeps meeting
-"lower" points that are just the other side of a jump.
+a loss that is smooth on scales finer than the parameters' uncertainty. The discrete model's
+loss is not: whether one more ring bonds before the protrusion decays (Eq 13) is a threshold,
+and one ring more or less moves a plateau by 2πR_c·ρ^(−1/2) on every frame after it
+(docs/fitting.md, "How smooth the loss is"). On such a loss the optimum and the interval ends
+are determined only to about the size of the jumps, and a profile keeps meeting "lower" points
+that are just the other side of a jump.
 
 `Roughness` measures that at the optimum, cheaply (2·`points` + 1 losses per free parameter in
 batches), and says when it is too large for the fit's claims: a failed check, beside which

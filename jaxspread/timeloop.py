@@ -9,7 +9,7 @@ One step (pure, fixed array shapes):
 4. Stokes solve with no slip on the contact disk (Eqs 2–3, 9) → free-surface velocity, by the
    `Config.step` strategy (`stepping`: linearly implicit by default);
 5. advection of the free-surface nodes by that velocity (Eq 20), by its normal part only next to the
-   contact line (`contact_advection`, issue 27);
+   contact line (`contact_advection`);
 6. the model's contact rule → new contact line, re-anchoring and redistribution of the nodes;
 7. volume correction by a uniform normal shift with closed-form amplitude (size reported).
 
@@ -289,7 +289,7 @@ def contact_advection(seg):
     part of the curve at every resolution, and constants per node, so the step stays as smooth
     in the parameters as the contact rule allows.
 
-    Why (issue 27, docs/numerics.md §8): the tangential part of the velocity changes no shape and
+    Why (docs/numerics.md §8): the tangential part of the velocity changes no shape and
     is undone by the redistribution, but next to a nearly vertical foot, where the flow runs down
     the membrane toward the no-slip contact point, it carries the node next to the contact line
     through z = 0 within one Courant step (the Courant rule bounds the normal displacement), and

@@ -7,13 +7,9 @@ rule reads that as advance: the advance depends on the step (none at half the st
 drifts and then fails.
 
 The fix (`timeloop.contact_advection`): the nodes next to the contact line move with their normal
-velocity only. It was reverted once because the protrusive model's ∂loss/∂s0 in
-tests/test_trajectory_gradients.py no longer matched central differences at h = 1e-5 at its one
-value of s0; over 25 values of s0 the kinks that such a step straddles are about twice as dense
-with it (13 of 25 agree at 1e-5, against 19 without; 25 of 25 at 1e-7 either way), so that test
-now steps at 1e-7 (docs/numerics.md §8). The CI test below is the mechanism at one state; the
-slow test is the issue's item 2, which still fails: from 7 to 30 s the contact line advances by
-stick-slip whose timing depends on mesh and step (−4.4 % at Δt/2, −4.8 % at 48 elements).
+velocity only. The CI test below is the mechanism at one state. The slow test is the mesh and
+step independence of the whole run, which still fails: from 7 to 30 s the contact line advances
+by stick-slip whose timing depends on mesh and step (docs/numerics.md §8 has the numbers).
 """
 
 import jax
@@ -43,7 +39,7 @@ def _advance(fraction):
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
 
 
-OPEN = pytest.mark.xfail(strict=True, reason="issue 27 item 2: stick-slip at 7–30 s differs by 4–5 % across mesh and step")
+OPEN = pytest.mark.xfail(strict=True, reason="stick-slip at 7–30 s differs by more than 2 % across mesh and step (docs/numerics.md §8)")
 
 
 def test_contact_advance_does_not_depend_on_the_step():

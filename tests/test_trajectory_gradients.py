@@ -37,10 +37,8 @@ def make_loss(model_name, names, base, dt, t_end, n_free=24, n_disk=12):
 
 CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
     # The contact line's steps have kinks (a dip first touching the substrate) that central
-    # differences straddle at relative steps 1e-5 for about half the values of s0 (8 + 4 elements,
-    # 25 values in 0.5…1.1 µm: 13, 23, 25 agree with forward mode at 1e-5, 1e-6, 1e-7; 19, 23, 25
-    # with full-velocity advection, docs/numerics.md §8); 1e-7 is below their spacing, and
-    # rounding adds ~1e-6 relative there (1e-3 at 1e-10).
+    # differences at relative steps 1e-5 straddle for many values of s0; 1e-7 is below their
+    # spacing and far enough above rounding (docs/numerics.md §8 has the counts).
     ("protrusive", ("s0", "sigma_prot_max", "mu"), Params(), (0.8, 3529.0, 1660.0), 0.05, 3.0, (1e-7,) * 3),
     ("brownian", ("rho_l", "sigma_o", "D0"), Params(mu=200.0, rho_l=300.0), (300.0, 368.5, 0.05), 0.005, 0.3, (1e-6,) * 3),
     # The sharp bond rule (width 0.2 nm) makes the loss wrinkle on relative scales ~1e-5 in

@@ -1,13 +1,17 @@
 """Per-step diagnosis of the Brownian zipper at high ligand density (issue 27).
 
     python benchmarks/brownian_top_density.py [--density 10000] [--t-end 150] [--n-free 24]
-        [--adhesion force] [--courant 0.15] [--dt-max 1.0] [--out run.npz] [--every 1] [--quick]
+        [--adhesion force] [--courant 0.15] [--dt-max 1.0] [--advection contact|full] [--out run.npz]
+        [--every 1] [--quick]
+    python benchmarks/brownian_top_density.py --figure out.png LABEL=run.npz [LABEL=run.npz ...]
 
 Steps `timeloop.Stepper.advance` one at a time (jitted) and records, per accepted step: t, Δt,
 the contact radius, the spacing of the last free-surface element h_N, the heights of the last
 few nodes above the substrate, the normal adhesion stress there and its stiffness ∂σ_z/∂z, the
 contact-line advance per step in units of h_N, and the step fraction (retries). Writes them to
-`--out` (npz) and prints a line every `--every` × 100 steps.
+`--out` (npz) and prints a line every `--every` × 100 steps. `--advection full` advects every node
+with its full velocity (Eq 20), as before `timeloop.contact_advection`: the "before" of
+docs/numerics.md §8. `--figure` draws recorded runs side by side.
 """
 
 import argparse
@@ -56,6 +60,8 @@ def run(args):
                     dt_max=args.dt_max)
     params = Params(rho_l=float(args.density), mu=model.viscosity)
     stepper = Stepper(model, config)
+    if args.advection == "full":
+        stepper.normal_only = jnp.zeros_like(stepper.normal_only)
     t_end = jnp.asarray(args.t_end, float)
     advance = jax.jit(lambda s: stepper.advance(s, params, t_end)[0])
     look = jax.jit(lambda s: probe(stepper, params, s))
@@ -84,29 +90,6 @@ def run(args):
     np.savez(args.out, **data)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", default="brownian")
-    parser.add_argument("--adhesion", default="force")
-    parser.add_argument("--density", type=float, default=10000.0)
-    parser.add_argument("--t-end", type=float, default=150.0)
-    parser.add_argument("--n-free", type=int, default=24)
-    parser.add_argument("--courant", type=float, default=0.15)
-    parser.add_argument("--dt-max", type=float, default=1.0)
-    parser.add_argument("--max-steps", type=int, default=10**6)
-    parser.add_argument("--every", type=int, default=1)
-    parser.add_argument("--out", default="brownian_top_density.npz")
-    parser.add_argument("--quick", action="store_true", help="a smoke test: 8 elements to 1 s")
-    args = parser.parse_args()
-    if args.quick:
-        args.n_free, args.t_end = 8, 1.0
-    run(args)
-
-
-if __name__ == "__main__":
-    main()
-
-
 def figure(runs, out):
     """Contact area, last-element spacing h_N and Δt per step of recorded runs (label=path.npz pairs)."""
     import matplotlib
@@ -118,11 +101,43 @@ def figure(runs, out):
     for label, path in runs:
         d = np.load(path)
         ax[0].plot(d["t"], np.pi * d["rc"] ** 2, label=label, lw=1)
-        ax[1].semilogy(d["t"], d["h_last"] * 1e3, lw=0.6)
-        ax[2].semilogy(d["t"], d["dt"], lw=0.4)
+        ax[1].semilogy(d["t"], d["h_last"] * 1e3, lw=0.4, alpha=0.6)
+        ax[2].semilogy(d["t"], d["dt"], lw=0.4, alpha=0.6)
     ax[0].set(xlabel="t (s)", ylabel="contact area (µm²)")
     ax[1].set(xlabel="t (s)", ylabel="last element h_N (nm)")
     ax[2].set(xlabel="t (s)", ylabel="Δt (s)")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out, dpi=80)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", default="brownian")
+    parser.add_argument("--adhesion", default="force")
+    parser.add_argument("--density", type=float, default=10000.0)
+    parser.add_argument("--t-end", type=float, default=150.0)
+    parser.add_argument("--n-free", type=int, default=24)
+    parser.add_argument("--courant", type=float, default=0.15)
+    parser.add_argument("--dt-max", type=float, default=1.0)
+    parser.add_argument("--max-steps", type=int, default=10**6)
+    parser.add_argument("--every", type=int, default=1)
+    parser.add_argument("--advection", choices=("contact", "full"), default="contact",
+                        help="full: every node with its full velocity (the code before the fix)")
+    parser.add_argument("--out", default="brownian_top_density.npz")
+    parser.add_argument("--figure", nargs="+", metavar=("OUT.png", "LABEL=RUN.npz"),
+                        help="draw recorded runs instead of running")
+    parser.add_argument("--quick", action="store_true", help="a smoke test: 8 elements to 1 s")
+    args = parser.parse_args()
+    if args.figure:
+        if len(args.figure) < 2:
+            parser.error("--figure needs OUT.png and at least one LABEL=RUN.npz")
+        figure([item.split("=", 1) for item in args.figure[1:]], args.figure[0])
+        return
+    if args.quick:
+        args.n_free, args.t_end = 8, 1.0
+    run(args)
+
+
+if __name__ == "__main__":
+    main()

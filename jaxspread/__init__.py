@@ -19,10 +19,11 @@ from .driver import Interrupted, simulate  # noqa: E402
 from .models import MODELS, Adhesion, AdhesionEnergy, Cortex, Model, Protrusion, Stress, get_model  # noqa: E402
 from .params import Params, params_from_strings, validate  # noqa: E402
 from .stepping import Explicit, SemiImplicit  # noqa: E402
-from .timeloop import Config, Status, Trajectory, make_simulator  # noqa: E402
+from .timeloop import Config, Defect, Status, Trajectory, make_simulator  # noqa: E402
 
 __all__ = [
-    "Adhesion", "AdhesionEnergy", "Config", "ContactRule", "ContinuumContact", "Cortex", "DiscreteContact", "Explicit",
+    "Adhesion", "AdhesionEnergy", "Config", "ContactRule", "ContinuumContact", "Cortex", "Defect", "DiscreteContact",
+    "Explicit",
     "Interrupted", "MODELS", "Model", "Params", "Protrusion", "SemiImplicit", "Status", "Stress",
     "Trajectory", "broadcast_params", "get_model", "make_simulator", "params_from_strings",
     "simulate", "stack_params", "validate",

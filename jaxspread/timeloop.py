@@ -58,13 +58,69 @@ class Status(enum.IntEnum):
 _MESSAGES = {
     Status.OK: "ok",
     Status.NONFINITE: "non-finite values in a step, even at 1/256 of its size",
-    Status.INVALID_CONTOUR: "invalid contour (a node left the half-plane or sank below the substrate), "
+    Status.INVALID_CONTOUR: "invalid contour (a node crossed the symmetry axis or sank below the substrate), "
                             "even at 1/256 of the step",
     Status.MAX_STEPS: "the step budget ran out before the last save time",
     Status.RING_WINDOW: "bonds reached the edge of the discrete contact rule's ring window "
                         "(DiscreteContact.window)",
     Status.INTERRUPTED: "interrupted",
 }
+
+class Defect(enum.IntEnum):
+    """Which check a rejected step failed (`Trajectory.fail_check`), at node `Trajectory.fail_node`
+    with the value `Trajectory.fail_value`; `Defect(code).describe(node, n, value)` says it in words."""
+
+    NONE = 0
+    NONFINITE = 1  # a non-finite coordinate (value: NaN)
+    STEP = 2  # a non-finite or non-positive time step (value: Δt, s)
+    AXIS = 3  # r ≤ 0 away from the pole: the contour crossed the symmetry axis (value: r, µm)
+    SUBSTRATE = 4  # z below −`SUBSTRATE_DEPTH`: the surface sank into the substrate (value: z, µm)
+
+    def describe(self, node, n_nodes, value):
+        """In words, e.g. 'node 5 of the free surface's 0…8 (pole to contact line) at z = -0.064 µm,
+        below the substrate (limit -0.05 µm)'."""
+        if self is Defect.NONE:
+            return ""
+        if self is Defect.STEP:
+            return f"the time step was {value:.3g} s"
+        place = f"node {node} of the free surface's 0…{n_nodes - 1} (pole to contact line)"
+        if self is Defect.NONFINITE:
+            return f"{place} is not finite"
+        if self is Defect.AXIS:
+            return f"{place} at r = {value:.3g} µm, across the symmetry axis"
+        return f"{place} at z = {value:.3g} µm, below the substrate (limit -{SUBSTRATE_DEPTH:g} µm)"
+
+
+# A node may dip this far below the substrate z = 0 (µm) within a step before the contour is
+# invalid: the contact rule takes nodes at z ≤ 0 into the contact, so small dips are its input.
+SUBSTRATE_DEPTH = 0.05
+
+
+def contour_defect(r, z, dt):
+    """The first check a proposed step fails, as (`Defect` code, node, value) arrays (no gradient).
+
+    Checked in this order: every coordinate finite, Δt finite and positive, r > 0 away from the
+    pole, z ≥ −`SUBSTRATE_DEPTH`. The node is the first non-finite one, else the one furthest
+    across the axis or below the substrate; −1 for none or for the step.
+    """
+    r, z, dt = jax.lax.stop_gradient((r, z, dt))
+    nodes = jnp.arange(r.shape[0])
+    nonfinite = ~(jnp.isfinite(r) & jnp.isfinite(z))
+    r_off = jnp.where(nodes > 0, jnp.where(nonfinite, jnp.inf, r), jnp.inf)
+    z_off = jnp.where(nonfinite, jnp.inf, z)
+    cases = [  # (failed, code, node, value), in order of precedence
+        (jnp.any(nonfinite), Defect.NONFINITE, jnp.argmax(nonfinite), jnp.nan),
+        (~(jnp.isfinite(dt) & (dt > 0)), Defect.STEP, -1, dt),
+        (jnp.min(r_off) <= 0.0, Defect.AXIS, jnp.argmin(r_off), jnp.min(r_off)),
+        (jnp.min(z_off) < -SUBSTRATE_DEPTH, Defect.SUBSTRATE, jnp.argmin(z_off), jnp.min(z_off)),
+    ]
+    code, node, value = jnp.asarray(int(Defect.NONE)), jnp.asarray(-1), jnp.asarray(0.0, dtype=r.dtype)
+    for failed, c, k, v in reversed(cases):
+        code = jnp.where(failed, int(c), code)
+        node = jnp.where(failed, k, node)
+        value = jnp.where(failed, v, value)
+    return code, node, value
+
 
 # Bounds that keep a run within reach: the dense boundary-integral system grows as (elements)²,
 # and the step count as t_end/Δt_max.
@@ -173,6 +229,9 @@ class State(eqx.Module):
     steps: jax.Array
     fraction: jax.Array  # of the strategy's step size: < 1 after a rejected step
     advance_rate: jax.Array  # dR_c/dt of the last accepted step (µm/s, no gradient)
+    fail_check: jax.Array  # `contour_defect` of the last rejected step: code, node, value
+    fail_node: jax.Array
+    fail_value: jax.Array
 
 
 # A step that fails (non-finite values or an invalid contour) is retried with a quarter of its
@@ -194,7 +253,9 @@ class Trajectory(eqx.Module):
       1.26 A_cell,0 (the last contact area if it never did); per run.
     - `r`, `z` (µm): the free-surface nodes at each save time, pole first.
     - `status`: a `Status` code (0: reached every save time), `fail_time` (s) where it stopped
-      otherwise; `steps`: time steps taken (rejected and retried ones included);
+      otherwise; for `NONFINITE` and `INVALID_CONTOUR`, what failed in the last try of the step:
+      `fail_check` (a `Defect` code), `fail_node` (the node, pole 0) and `fail_value` (the
+      offending coordinate, µm); `steps`: time steps taken (rejected and retried ones included);
       `volume_correction`: the largest relative volume correction of one step.
     """
 
@@ -211,6 +272,9 @@ class Trajectory(eqx.Module):
     z: jax.Array
     status: jax.Array
     fail_time: jax.Array
+    fail_check: jax.Array
+    fail_node: jax.Array
+    fail_value: jax.Array
     steps: jax.Array
     volume_correction: jax.Array
 
@@ -220,13 +284,23 @@ class Trajectory(eqx.Module):
         return jnp.max(self.z, axis=-1)
 
     def message(self):
-        """The status in words, with the time of failure (concrete trajectories; worst member)."""
+        """The status in words, with the time of failure and, for a failed step, the quantity and
+        node that failed (concrete trajectories; of a batch, the first member to fail worst)."""
         codes = np.atleast_1d(np.asarray(self.status))
         code = int(np.max(codes))
         text = Status(code).message
         if code:
             failed = codes == code
-            text += f" (at t = {float(np.min(np.atleast_1d(np.asarray(self.fail_time))[failed])):.3f} s)"
+            times = np.where(failed, np.atleast_1d(np.asarray(self.fail_time)), np.inf)
+            k = int(np.argmin(times))
+            text += f" (at t = {times[k]:.3f} s"
+            if Status(code) in (Status.NONFINITE, Status.INVALID_CONTOUR):
+                what = Defect(int(np.atleast_1d(np.asarray(self.fail_check))[k]))
+                n_nodes = np.shape(self.r)[-1]
+                detail = what.describe(int(np.atleast_1d(np.asarray(self.fail_node))[k]), n_nodes,
+                                       float(np.atleast_1d(np.asarray(self.fail_value))[k]))
+                text += f": {detail}" if detail else ""
+            text += ")"
             if codes.size > 1:
                 text += f" in {int(failed.sum())} of {codes.size} runs"
         return text
@@ -347,8 +421,9 @@ class Stepper:
         memory = self.model.contact.init(params, r[-1])
         diag = _diagnostics(self.seg, r, z, params)
         zero = jnp.zeros(())
-        state = State(zero, r, z, memory, diag["contact_area"], jnp.zeros((), int), zero, jnp.zeros((), int),
-                      jnp.ones(()), zero)
+        none = jnp.zeros((), int)
+        state = State(zero, r, z, memory, diag["contact_area"], none, zero, none, jnp.ones(()), zero,
+                      none, none - 1, zero)
         amplitude = self.model.amplitude(params, diag["ratio"], diag["contact_area"], state.area_trans, memory)
         return state, self._record(state, params, amplitude, zero)
 
@@ -394,17 +469,20 @@ class Stepper:
             state.area_trans, new["contact_area"], 0.5 * (diag["ratio"] + new["ratio"]), diag["contact_area"]
         )
         t = state.t + dt
-        finite = jnp.all(jnp.isfinite(r3)) & jnp.all(jnp.isfinite(z3)) & jnp.isfinite(dt)
-        valid = (jnp.min(r3[1:]) > 0.0) & (jnp.min(z3) > -0.05) & (dt > 0)
-        status = jnp.where(finite, jnp.where(valid, jnp.where(rule_ok, Status.OK, Status.RING_WINDOW),
-                                             Status.INVALID_CONTOUR), Status.NONFINITE)
+        defect, node, value = contour_defect(r3, z3, dt)
+        nonfinite = (defect == Defect.NONFINITE) | ((defect == Defect.STEP) & ~jnp.isfinite(dt))
+        status = jnp.where(defect == Defect.NONE, jnp.where(rule_ok, Status.OK, Status.RING_WINDOW),
+                           jnp.where(nonfinite, Status.NONFINITE, Status.INVALID_CONTOUR))
         ok = status == Status.OK
         retry = ((status == Status.NONFINITE) | (status == Status.INVALID_CONTOUR)) & (state.fraction > _MIN_FRACTION)
         rate = jax.lax.stop_gradient((r3[-1] - r[-1]) / jnp.where(dt > 0, dt, 1.0))
         new_state = State(t, r3, z3, memory, area_trans, jnp.zeros((), int), t, state.steps + 1,
-                          jnp.minimum(2.0 * state.fraction, 1.0), rate)
-        failed = eqx.tree_at(lambda s_: (s_.status, s_.fail_time, s_.steps, s_.fraction), state,
-                             (jnp.where(retry, 0, status), state.t, state.steps + 1, 0.25 * state.fraction))
+                          jnp.minimum(2.0 * state.fraction, 1.0), rate, state.fail_check, state.fail_node,
+                          state.fail_value)
+        failed = eqx.tree_at(
+            lambda s_: (s_.status, s_.fail_time, s_.steps, s_.fraction, s_.fail_check, s_.fail_node, s_.fail_value),
+            state, (jnp.where(retry, 0, status), state.t, state.steps + 1, 0.25 * state.fraction, defect, node,
+                    value.astype(state.fail_value.dtype)))
         out = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state, failed)
         correction = jnp.where(ok, jnp.abs(delta) * new["free_area"] / params.volume0, 0.0)
         return out, self._record(out, params, amplitude, correction)
@@ -478,7 +556,8 @@ class Stepper:
         return Trajectory(
             jnp.where(reached, t_save, jnp.nan), diag["contact_area"], picked["r"][:, -1], diag["cell_area"],
             diag["volume"], diag["tension"], picked["protrusion"], picked["bound_sites"], final.area_trans,
-            picked["r"], picked["z"], status, fail_time, final.steps, correction,
+            picked["r"], picked["z"], status, fail_time, final.fail_check, final.fail_node, final.fail_value,
+            final.steps, correction,
         )
 
 

@@ -17,9 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import Config, Params, get_model, simulate
+from jaxspread import Config, Defect, Params, Status, get_model, simulate
 from jaxspread.stepping import SemiImplicit
-from jaxspread.timeloop import State, Stepper
+from jaxspread.timeloop import SUBSTRATE_DEPTH, State, Stepper, contour_defect
 
 # A state of the default run (24 + 12 elements, force form) at t = 60.09 s: vertical foot,
 # node N−1 18 nm above the substrate moving down the foot at 0.3 µm/s (benchmarks/brownian_top_density.py).
@@ -33,7 +33,8 @@ def _advance(fraction):
     stepper = Stepper(model, Config())
     z = jnp.zeros(())
     state = State(jnp.asarray(60.0855), jnp.asarray(FOOT_R), jnp.asarray(FOOT_Z), (), jnp.asarray(100.0),
-                  jnp.zeros((), int), z, jnp.zeros((), int), jnp.asarray(fraction), z)
+                  jnp.zeros((), int), z, jnp.zeros((), int), jnp.asarray(fraction), z, jnp.zeros((), int),
+                  -jnp.ones((), int), z)
     new, _ = jax.jit(lambda s: stepper.advance(s, params, jnp.asarray(600.0)))(state)
     assert int(new.status) == 0
     return float(new.t - state.t), float(new.r[-1] - state.r[-1])
@@ -77,3 +78,49 @@ def test_top_density_runs_to_600_s_independent_of_mesh_and_step(adhesion):
     for other in (_area(model, n_free=48), _area(model, scale=0.5)):
         rel = np.abs(other[1:] / base[1:] - 1.0)
         assert np.max(rel) < 0.02, (np.max(rel), T_SAVE[1:][np.argmax(rel)])
+
+
+def test_contour_defect_names_the_first_failed_check_and_its_node():
+    """Each check of a proposed step, alone and in order of precedence (`timeloop.contour_defect`)."""
+    r = np.linspace(0.0, 5.0, 9)
+    z = np.linspace(3.0, 0.0, 9)
+
+    def defect(r, z, dt=0.1):
+        code, node, value = contour_defect(jnp.asarray(r), jnp.asarray(z), jnp.asarray(dt))
+        return Defect(int(code)), int(node), float(value)
+
+    assert defect(r, z) == (Defect.NONE, -1, 0.0)
+    below = z.copy()
+    below[[3, 5]] = -0.06, -0.2  # the deeper one is named
+    assert defect(r, below) == (Defect.SUBSTRATE, 5, -0.2)
+    shallow = z.copy()
+    shallow[4] = -0.04  # within SUBSTRATE_DEPTH: the contact rule's input, not a defect
+    assert defect(r, shallow)[0] == Defect.NONE
+    across = r.copy()
+    across[2] = -0.01
+    assert defect(across, below) == (Defect.AXIS, 2, -0.01)  # before the substrate check
+    assert defect(r.copy(), z, dt=0.0) == (Defect.STEP, -1, 0.0)
+    broken = across.copy()
+    broken[6] = np.nan
+    code, node, value = defect(broken, below, dt=np.nan)
+    assert (code, node) == (Defect.NONFINITE, 6) and np.isnan(value)
+    pole = r.copy()
+    pole[0] = -1e-3  # the pole is held on the axis; its r is not checked
+    assert defect(pole, z)[0] == Defect.NONE
+
+
+def test_a_failed_run_says_which_node_failed_and_keeps_what_it_computed():
+    """Beyond the paper (10⁵ µm⁻², 8 elements) the Brownian zipper's surface sinks into the
+    substrate at about 6 s: the run ends with the place and the quantity, and the save times it
+    reached before that keep their values."""
+    model = get_model("brownian")
+    t_save = np.linspace(0.5, 10.0, 20)
+    traj = simulate(Params(rho_l=1e5, mu=model.viscosity), model, t_save, Config(n_free=8, n_disk=4))
+    assert Status(int(traj.status)) == Status.INVALID_CONTOUR
+    assert Defect(int(traj.fail_check)) == Defect.SUBSTRATE
+    assert 0 < int(traj.fail_node) < 8 and float(traj.fail_value) < -SUBSTRATE_DEPTH
+    message = traj.message()
+    assert f"node {int(traj.fail_node)} of the free surface's 0…8" in message and "below the substrate" in message
+    reached = t_save < float(traj.fail_time)
+    assert reached.any() and not reached.all()
+    assert np.all(np.isfinite(traj.contact_area[reached])) and np.all(np.isnan(traj.contact_area[~reached]))

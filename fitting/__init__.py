@@ -3,9 +3,10 @@
 - data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`fitting.data`);
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, the global search `MultiStart`,
-  the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the solvers `LevenbergMarquardt` and
+  the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the weights'
+  `Reweighting` (σ at the fitted model), the solvers `LevenbergMarquardt` and
   `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.search`, `fitting.intervals`,
-  `fitting.roughness`, `fitting.solvers`);
+  `fitting.roughness`, `fitting.reweighting`, `fitting.solvers`);
 - plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`fitting.plots`), `plot_summary`
   (`fitting.metrics`);
 - Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
@@ -48,6 +49,7 @@ from .problem import ErrorModel as ErrorModel
 from .problem import FiniteDifferences as FiniteDifferences
 from .problem import FitProblem as FitProblem
 from .problem import ForwardMode as ForwardMode
+from .reweighting import Reweighting as Reweighting
 from .roughness import Roughness as Roughness
 from .search import MultiStart as MultiStart
 from .solvers import LevenbergMarquardt as LevenbergMarquardt

@@ -5,7 +5,11 @@ Steps:
    (in batches) and given its best onsets; the step budget is `Config.budget` of the grid's end,
    doubled (and recompiled) whenever a run exhausts it (under `vmap` every member pays every step);
 2. the best few starts polished by a local solver strategy (`LevenbergMarquardt` by default,
-   `OptaxSolver`); a stall is reported as such, never as convergence;
+   `OptaxSolver`); a stall is reported as such, never as convergence. The search and the
+   polish weigh by σ at the observations; then σ is taken at the fitted model and the best
+   start refitted with those weights held fixed until they settle
+   (`fitting.reweighting.Reweighting`; no round where σ has no relative part), and every later
+   step uses the final weights;
 3. Gauss–Newton uncertainty at the best optimum: covariance s²(JᵀJ)⁻¹ of all unknowns (J from
    the Jacobian strategy's covariance rule: central differences of ±10 % by default, the mean of
    the forward differences at +10 % and −10 %, so no extra compilation), with s² = Σr²/(n − p),
@@ -39,6 +43,7 @@ from jaxspread import Status, output
 
 from .intervals import Profiles
 from .problem import FitProblem
+from .reweighting import Reweighting
 from .roughness import Roughness
 from .search import MultiStart, Screening, data_half_rise, search_box
 from .solvers import LevenbergMarquardt
@@ -54,6 +59,13 @@ class Objective:
     scan length of the batched simulator, doubled (and recompiled) whenever a call exhausts it.
     `areas(U)` simulates m parameter sets at once (one batch, one compiled program per m: the
     Jacobian's p + 1 rows and the global search's chunks of p + 1 starts share it).
+
+    `sigma` holds the weights: the σ of every data entry (`FitProblem.curve_residuals`' shape),
+    data to every residual, Jacobian, cost and gradient, passed to the compiled programs as an
+    argument (setting it recompiles nothing). It starts at σ at the observations
+    (`FitProblem.observed_sigma`, the pilot weights of the search); `fit` sets it to σ at the
+    fitted model (`model_sigma`, `fitting.reweighting.Reweighting`), and the covariance, χ²,
+    the checks and the profiles (`Pinned` shares the objective) use what it holds.
     """
 
     def __init__(self, problem: FitProblem, onsets, max_steps):
@@ -65,21 +77,22 @@ class Objective:
         self._programs, self._compiled = {}, {}
         self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)
         self.one_sided = {}  # of the last covariance Jacobian (`residuals_and_jacobian`)
+        self.sigma = jnp.asarray(problem.observed_sigma())
         t_grid, p = self.t_grid, problem.n_free
 
-        def chain(x, a, da):
+        def chain(x, a, da, sigma):
             """Residuals and their Jacobian from the simulated grid and its sensitivities ∂A/∂u."""
-            r = problem.residuals(x, a, t_grid)
+            r = problem.residuals(x, a, t_grid, sigma)
 
             def column(da_k, e_k):  # chain rule through the simulated grid (and the priors)
-                return jax.jvp(lambda a_, x_: problem.residuals(x_, a_, t_grid), (a, x), (da_k, e_k))[1]
+                return jax.jvp(lambda a_, x_: problem.residuals(x_, a_, t_grid, sigma), (a, x), (da_k, e_k))[1]
 
             j_phys = jax.vmap(column, in_axes=(-1, 0), out_axes=1)(da, jnp.eye(x.shape[0])[:p])
             # The onsets only enter the interpolation: exact and cheap.
-            j_onset = jax.jacfwd(lambda o: problem.residuals(jnp.concatenate([x[:p], o]), a, t_grid))(x[p:])
+            j_onset = jax.jacfwd(lambda o: problem.residuals(jnp.concatenate([x[:p], o]), a, t_grid, sigma))(x[p:])
             return r, jnp.concatenate([j_phys, j_onset], axis=1)
 
-        self._residuals = jax.jit(lambda x, a: problem.residuals(x, a, t_grid))
+        self._residuals = jax.jit(lambda x, a, sigma: problem.residuals(x, a, t_grid, sigma))
         self._chain = jax.jit(chain)
 
     def program(self, name, build, grow=True, reverse=False):
@@ -150,17 +163,23 @@ class Objective:
         """Residuals of several unknown vectors (k, n) at once: one batched simulation per `batch`."""
         X = jnp.atleast_2d(jnp.asarray(X, float))
         a = self.areas(X[:, :self.problem.n_free])
-        return np.asarray(jax.vmap(self._residuals)(X, a))
+        return np.asarray(jax.vmap(self._residuals, in_axes=(0, 0, None))(X, a, self.sigma))
 
     def residuals(self, x):
         return self.residuals_many(jnp.asarray(x, float)[None])[0]
 
+    def model_sigma(self, x):
+        """σ at the model curve of the unknowns x (`FitProblem.model_sigma`): one simulation."""
+        x = jnp.asarray(x, float)
+        p = self.problem.n_free
+        return self.problem.model_sigma(x[p:], self.areas(x[None, :p])[0], self.t_grid)
+
     def _cost_program(self, areas):
         problem, t_grid = self.problem, self.t_grid
 
-        def cost(x):
+        def cost(x, sigma):
             a, aux = areas(x[None, :problem.n_free])
-            return 0.5 * jnp.sum(problem.residuals(x, a[0], t_grid) ** 2), aux
+            return 0.5 * jnp.sum(problem.residuals(x, a[0], t_grid, sigma) ** 2), aux
 
         return cost
 
@@ -168,7 +187,7 @@ class Objective:
         """(r, J) at x with the Jacobian strategy's step `step` (one simulated batch)."""
         x = jnp.asarray(x, float)
         a, da = self.problem.jacobian.grid_jacobian(self, x[:self.problem.n_free], jnp.asarray(step, float))
-        return self._chain(x, a, da)
+        return self._chain(x, a, da, self.sigma)
 
     def residuals_and_jacobian(self, x, covariance=False):
         """Residuals and Jacobian: the mean of the strategy's Jacobians over its steps.
@@ -205,9 +224,10 @@ class Objective:
 
     def cost_and_gradient(self, x):
         def build(areas):
-            return jax.jit(lambda x_: _value_and_grad_aux(self._cost_program(areas), x_))
+            cost = self._cost_program(areas)
+            return jax.jit(lambda x_, sigma: _value_and_grad_aux(lambda v: cost(v, sigma), x_))
 
-        return self.program("gradient", build, reverse=True)(jnp.asarray(x, float))
+        return self.program("gradient", build, reverse=True)(jnp.asarray(x, float), self.sigma)
 
     def covariance_jacobian(self, x):
         """Residuals and the Jacobian used for the covariance (the strategy's wider difference)."""
@@ -221,7 +241,8 @@ class Objective:
         """A pure x -> ½‖r‖² at the current step budget (for line searches that trace it)."""
         raw = self._simulator(dataclasses.replace(self.problem.config, max_steps=self.max_steps), reverse=True)
         cost = self._cost_program(lambda U: raw(U, self.t_grid))
-        return jax.jit(lambda x: cost(x)[0])
+        f, sigma = jax.jit(lambda x, s: cost(x, s)[0]), self.sigma  # the weights of now, held fixed
+        return lambda x: f(x, sigma)
 
 
 def _value_and_grad_aux(cost, x):
@@ -255,12 +276,19 @@ class FitResult:
       Jacobian that are one-sided differences (a perturbed run failed on the other side).
     - `covariance`, `correlation`: (p, p) arrays in the order of `names` (onsets marginalised).
     - `onsets`, `onset_errors`: {cell_id: s} time of first contact on each curve's own clock.
-    - `loss`: final cost ½Σr²; `loss_history`: the cost after each accepted iteration of the
-      best start's local fit.
+    - `loss`: final cost ½Σr² (σ at the fitted model); `loss_history`: the cost after each
+      accepted iteration of the best start's local fit and of its reweighting rounds, each under
+      its own weights.
+    - `reweighting`: {"rounds": local solves run with σ at the fitted model after the first,
+      "change_se": how far the last recomputation of σ moves the optimum, in standard errors,
+      "weights_change": its largest relative change of σ} (`fitting.reweighting.Reweighting`;
+      rounds 0 and changes 0 where σ has no relative part). A change above
+      `REWEIGHT_SETTLED` SE is a failed check ("reweighting").
     - `iterations`, `converged`, `outcome`, `message`: the best start's local solver report;
       `outcome` is "converged", "stalled", "max_iter" or "failed" (`LevenbergMarquardt`).
     - `residual_variance`: s² = Σr²/(n − p); `n_data`, `n_unknowns`: n and p.
-    - `log_likelihood`: Gaussian log-likelihood with σ_i = s·σ_obs,i (σ² at its MLE);
+    - `log_likelihood`: Gaussian log-likelihood with σ_i = s·σ_i of the final weights (σ at the
+      fitted model; s² at its MLE);
       `aic`, `bic`: the information criteria with k = p + 1 (the noise scale).
     - `wall_time`: seconds; `method`: the solver's name; `max_steps`: the scan length used.
     - `starts`: every start of the global search, [{"values", "loss"}] in the order of the
@@ -283,7 +311,7 @@ class FitResult:
     - `roughness`: {free parameter: rms deviation of χ² from a parabola at the optimum}
       (`fitting.roughness.Roughness`; in fit.json as `loss_roughness`).
     - `checks`: {check: message} of every check the result failed ("std_errors", "intervals",
-      "optimum", "loss_roughness"); empty when it passed them all. The CLI's exit status is 4 when a converged
+      "optimum", "loss_roughness", "reweighting"); empty when it passed them all. The CLI's exit status is 4 when a converged
       fit fails one.
     - `x`, `covariance_x`: the optimum and its Gauss–Newton covariance in fit units (onsets included).
     - `compile_seconds`, `run_seconds`: of `wall_time`, the seconds spent compiling the
@@ -336,6 +364,7 @@ class FitResult:
     checks: dict = dataclasses.field(default_factory=dict)
     lower_point: dict | None = dataclasses.field(default=None, repr=False)
     roughness: dict = dataclasses.field(default_factory=dict)
+    reweighting: dict = dataclasses.field(default_factory=dict)
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
@@ -367,7 +396,7 @@ class FitResult:
             "model_curves": None if self.model_curves is None else np.asarray(self.model_curves).tolist(),
             "covariance_one_sided": self.one_sided, "restarts": self.restarts,
             "identifiability": self.identifiability, "lower_point": self.lower_point,
-            "loss_roughness": self.roughness,
+            "loss_roughness": self.roughness, "reweighting": self.reweighting,
         }
 
     def save(self, path):
@@ -416,7 +445,8 @@ def load_result(path) -> FitResult:
         result, std_error_reason=d.get("std_error_reason"), one_sided=d.get("covariance_one_sided", {}),
         interval_ends={k: tuple(v) for k, v in d.get("interval_ends", {}).items()},
         restarts=int(d.get("restarts", 0)), identifiability=d.get("identifiability"),
-        checks=d.get("checks", {}), lower_point=d.get("lower_point"), roughness=d.get("loss_roughness", {}))
+        checks=d.get("checks", {}), lower_point=d.get("lower_point"), roughness=d.get("loss_roughness", {}),
+        reweighting=d.get("reweighting", {}))
 
 
 def prepare(problem: FitProblem, max_steps=None, scale=1.0):
@@ -431,7 +461,7 @@ def prepare(problem: FitProblem, max_steps=None, scale=1.0):
 
 def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), intervals=Profiles(), *,
         state=None, callback=None, progress=True, max_steps=None, restarts=3,
-        roughness=Roughness()) -> FitResult:
+        roughness=Roughness(), reweighting=Reweighting()) -> FitResult:
     """Fit the free parameters and the curve onsets of `problem`: global search, polish, intervals.
 
     **Arguments:**
@@ -453,6 +483,9 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
       before the intervals, and fails its check where it exceeds what the fit's claims need;
       on such a loss a profile point lower by less than the roughness is reported (check
       "optimum") but not restarted from: it is within the loss's resolution. None: not measured.
+    - `reweighting`: `Reweighting()` (default): σ at the fitted model, the best start refitted
+      with the weights held fixed until they settle (after a restart too); the covariance, χ²,
+      the checks and the profiles use the final weights (`FitResult.reweighting`).
 
     **Returns:** a `FitResult`; its `outcome` is that of the best polished start (or of the
     last restart).
@@ -512,6 +545,7 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
               for xi, li in zip(screening.x, screening.loss)]
     optima = [{"start": o["start"], "values": problem.values(jnp.asarray(o["x"])), "loss": o["loss"],
                "outcome": o["outcome"], "iterations": o["iterations"]} for o in polished]
+    x, info, weights = reweighting.run(objective, solver, x, info, progress)
     box = search_box(problem, search.spread)
     for restart in range(restarts + 1):
         result = _finish(problem, objective, x, info, type(solver).__name__, starts, optima)
@@ -539,11 +573,19 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
         say(f"a profile found a lower loss ({lower['loss']:.6g} < {result.loss:.6g}): local fit from that "
             f"point (restart {restart + 1}/{restarts})", flush=True)
         x, info = solver.run(objective, np.asarray(lower["x"], float), progress=progress)
+        x, info, again = reweighting.run(objective, solver, np.asarray(x), info, progress)
+        weights = {**again, "rounds": weights["rounds"] + again["rounds"]}
         info = {**info, "converged": info["outcome"] == "converged",
                 "message": info["message"] + f" (restart {restart + 1} from a lower profile point)"}
         x = np.asarray(x)
+    checks = dict(result.checks)
+    if problem.reweighted and reweighting.rounds and not weights["change_se"] <= REWEIGHT_SETTLED:
+        checks["reweighting"] = (f"the weights did not settle: σ at the fitted model moves the optimum by "
+                                 f"{weights['change_se']:.3g} standard errors after {weights['rounds']} "
+                                 "reweighting rounds")
     return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0), restarts=restart,
-                               compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds)
+                               compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds,
+                               reweighting=weights, checks=checks)
 
 
 def _with_roughness(problem, objective, result, roughness, say):
@@ -565,7 +607,7 @@ def _finish(problem, objective, x, info, method, starts, optima):
     info["residuals"], info["jacobian"] = objective.covariance_jacobian(x)
     info["one_sided"] = dict(objective.one_sided)
     curves = np.asarray(objective.areas(np.asarray(x)[None, :problem.n_free])[0])
-    return dataclasses.replace(_result(problem, x, info, method, objective.max_steps, 0.0),
+    return dataclasses.replace(_result(problem, x, info, method, objective.max_steps, 0.0, objective.sigma),
                                model_time=np.asarray(objective.t_grid), model_curves=curves, starts=starts,
                                optima=optima)
 
@@ -583,6 +625,7 @@ def _distinct_best(screening, k):
     return picks
 
 
+REWEIGHT_SETTLED = 0.1  # standard errors: a larger last shift of the optimum by the weights fails a check
 RCOND_MIN = 1e-12  # below it (of the equilibrated JᵀJ) the Gauss–Newton covariance is not reported
 CONDITION_MAX = 1e8  # a Fisher eigenvalue this far below the largest is a poorly determined direction
 SE_MAX = 1.0  # so is one whose standard error exceeds 1 fit unit (a factor e in a log parameter)
@@ -638,7 +681,9 @@ def identifiability(problem, J, s2):
     return {"eigenvalues": lam.tolist(), "condition": _json_float(condition), "poorly_determined": poor}
 
 
-def _result(problem, x, info, method, max_steps, wall):
+def _result(problem, x, info, method, max_steps, wall, sigma=None):
+    """The `FitResult` at x from the solver report `info` (its residuals and Jacobian) under the
+    weights `sigma` (`Objective.sigma`; None: σ at the observations)."""
     r, J = np.asarray(info["residuals"]), np.asarray(info["jacobian"])
     mask = problem.data_mask()
     n, p = int(mask.sum()), x.size
@@ -665,8 +710,8 @@ def _result(problem, x, info, method, max_steps, wall):
         std_errors = dict.fromkeys(problem.free)
         onset_se = [None] * (p - q)
         checks["std_errors"] = f"standard errors unavailable: {reason}"
-    # Gaussian likelihood with σ_i = s·σ_obs,i and s² at its maximum-likelihood value RSS/n.
-    log_sigma = float(np.sum(np.log(problem.data_sigma())))
+    # Gaussian likelihood with σ_i = s·σ_i (the weights `sigma`) and s² at its maximum-likelihood value RSS/n.
+    log_sigma = float(np.sum(np.log(problem.data_sigma(sigma))))
     loglik = -0.5 * n * (math.log(2 * math.pi * rss / n) + 1.0) - log_sigma
     k = p + 1
     ids = [c.cell_id for c in problem.curves]

@@ -483,7 +483,8 @@ def profile_likelihood(problem, result, name, values=None, profiles=Profiles(), 
     """The `Profile` of one free parameter (or combination) of a `FitResult`.
 
     By default the adaptive walk of `Profiles` within the global search's box (start·spread^±1);
-    with `values` (interface units) the re-fits at exactly those values (`profile_path`).
+    with `values` (interface units) the re-fits at exactly those values (`profile_path`). The
+    weights are the fit's: σ at the model of `result.x`, held fixed.
     """
     from .fitter import Objective
     from .search import search_box
@@ -494,6 +495,8 @@ def profile_likelihood(problem, result, name, values=None, profiles=Profiles(), 
     if problem.n_free + problem.n_curves < 2:
         raise ValueError("a profile needs at least two unknowns")
     objective = Objective(problem, result.x[problem.n_free:], result.max_steps)
+    if problem.reweighted:
+        objective.sigma = objective.model_sigma(result.x)  # the fit's final weights: σ at its model
     if values is None:
         return profiles.profile(problem, result, objective, search_box(problem, spread), name, progress)
     if name not in problem.free:

@@ -50,7 +50,7 @@ def plot_fit(problem, result, path, bin_width=6.0):
         top.plot(t, a[k], "-", color=colors[k], lw=2)
         for c, o in cells:
             model = np.interp(c.t - o, t, a[k])
-            bottom.plot(c.t - o, (model - c.area) / problem.area_sigma(c), ".",
+            bottom.plot(c.t - o, (model - c.area) / problem.area_sigma(c, model), ".",
                         ms=2, color=colors[k], alpha=0.6)
     values = ", ".join(f"{n} = {result.values[n]:.4g}" + ("" if result.std_errors[n] is None
                                                           else f" ± {result.std_errors[n]:.2g}") for n in result.names)

@@ -22,6 +22,9 @@ Uncertainty: 95 % intervals of the medians, the shared parameters and ω are pro
 linearised Laplace objective (every other unknown and ω re-optimised, Δ(−2 ln L) = 3.84): they
 carry the uncertainty of ω into the medians, but are not non-linear profiles. The noise is the
 `ErrorModel`'s σ (not rescaled): with the variability modelled, χ²/n near 1 checks the error model.
+σ is taken at each cell's own model curve, as in `fitting.fit` (`fitting.reweighting`): at the
+start of every round at the current unknowns, held fixed through its PNLS and ω step, and the
+rounds end only once those weights settle too.
 """
 
 from __future__ import annotations
@@ -52,7 +55,8 @@ class RandomEffects:
     **Fields:**
     - `names`: free parameters of the problem with a random effect, e.g. ("s0",).
     - `spread`: starting ω, the sd of ln θ (0.2: cells within ≈ ±20 %).
-    - `rounds`: most PNLS + ω rounds; `tol`: relative change of ω that ends them.
+    - `rounds`: most PNLS + ω rounds; `tol`: relative change of ω (and of the weights, σ at each
+      cell's model, where σ has a relative part) that ends them.
     - `solver`: the PNLS solver (a `LevenbergMarquardt`).
     - `bounds`: the range searched for ω.
     """
@@ -77,7 +81,8 @@ class PopulationObjective(Objective):
 
     Unknowns z = [u (p: population medians and shared parameters, fit units), η (n_cells × q,
     cell-major), onsets (n_cells)]; residuals [data (per curve, `FitProblem.curve_residuals`),
-    η/ω (n_cells × q), priors on u].
+    η/ω (n_cells × q), priors on u]. The weights `sigma` (σ of every data entry) are held fixed,
+    as in `Objective`; `model_sigma(z)` is σ at each cell's own model curve.
     """
 
     def __init__(self, problem: FitProblem, effects: RandomEffects, onsets, max_steps, omega):
@@ -98,19 +103,19 @@ class PopulationObjective(Objective):
         self.cell_of_row = np.tile(np.arange(n), len(problem.series))[:S]
         t_grid = self.t_grid
 
-        def residuals(z, a, omega):
+        def residuals(z, a, omega, sigma):
             u, eta, onsets = self.split(z)
-            data = problem.curve_residuals(onsets, a, t_grid, per_curve=True).ravel()
+            data = problem.curve_residuals(onsets, a, t_grid, per_curve=True, sigma=sigma).ravel()
             return jnp.concatenate([data, (eta / omega[None, :]).ravel(), problem.prior_residuals(u)])
 
-        def chain(z, a, d, omega):
+        def chain(z, a, d, omega, sigma):
             """r and J from the simulated rows a (S, G) and their sensitivities d (p, S, G)."""
-            r = residuals(z, a, omega)
+            r = residuals(z, a, omega, sigma)
             mine = jnp.asarray(self.cell_of_row[None, :] == np.arange(n)[:, None], float)  # (n, S)
             per_cell = d[self.columns][None, :, :, :] * mine[:, None, :, None]  # (n, q, S, G)
             tangents = jnp.concatenate([d, per_cell.reshape(n * q, *d.shape[1:])])
-            through = jax.vmap(lambda t: jax.jvp(lambda a_: residuals(z, a_, omega), (a,), (t,))[1])(tangents)
-            direct = jax.jacfwd(lambda z_: residuals(z_, a, omega))(z)
+            through = jax.vmap(lambda t: jax.jvp(lambda a_: residuals(z, a_, omega, sigma), (a,), (t,))[1])(tangents)
+            direct = jax.jacfwd(lambda z_: residuals(z_, a, omega, sigma))(z)
             return r, direct.at[:, :p + n * q].add(through.T)
 
         self._pnls = jax.jit(residuals)
@@ -135,15 +140,21 @@ class PopulationObjective(Objective):
     def residuals_many(self, Z):
         Z = jnp.atleast_2d(jnp.asarray(Z, float))
         a = self.areas(jax.vmap(self.cell_rows)(Z))
-        omega = jnp.asarray(self.omega)
-        return np.asarray(jax.vmap(lambda z, a_: self._pnls(z, a_, omega))(Z, a))
+        omega, sigma = jnp.asarray(self.omega), self.sigma
+        return np.asarray(jax.vmap(lambda z, a_: self._pnls(z, a_, omega, sigma))(Z, a))
+
+    def model_sigma(self, z):
+        """σ at each cell's own model curve at the unknowns z (`FitProblem.model_sigma`)."""
+        z = jnp.asarray(z, float)
+        a = self.areas(self.cell_rows(z)[None])[0]
+        return self.problem.model_sigma(self.split(z)[2], a, self.t_grid, per_curve=True)
 
     def jacobian_at(self, z, step):
         z = jnp.asarray(z, float)
         fd = self.problem.jacobian
         a_rows = self.areas(fd.rows(self.cell_rows(z), jnp.asarray(step, float)))
         d = (a_rows[1:] - a_rows[0][None]) / step
-        return self._pnls_chain(z, a_rows[0], d, jnp.asarray(self.omega))
+        return self._pnls_chain(z, a_rows[0], d, jnp.asarray(self.omega), self.sigma)
 
     def laplace(self, z, r, J):
         """The linearised Laplace objective at z (`Laplace`)."""
@@ -277,7 +288,9 @@ class PopulationResult:
       `onsets`: {cell_id: s}.
     - `chi2_per_point`: Σ r²/n of the data (the fixed-effects fit's in `pooled_chi2_per_point`
       when it was given); `n_data`; `neg2_log_likelihood`: −2 ln L (Laplace, up to a constant).
-    - `rounds`: [{"omega", "loss", "outcome", "iterations"}] one per PNLS round; `outcome`,
+    - `rounds`: [{"omega", "loss", "outcome", "iterations", "weights_change"}] one per PNLS round
+      ("weights_change": the largest relative change of σ at the cells' models since the last
+      round, which held its weights fixed); `outcome`,
       `message`: the last PNLS's, with the failed checks; `converged`: the rounds ended by `tol`
       with a converged PNLS and every check passed. `checks`: {check: message} of the failed
       ones: "omega" (scipy did not report success for an ω optimisation), "optimum" (a profile
@@ -362,8 +375,17 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
     say(f"random effects on {', '.join(effects.names)}: {n} cells, {p} population parameters, "
         f"{problem.n_data} points; each cell simulated with its own parameters", flush=True)
     rounds, converged, step_failures = [], False, []
+    data = problem.data_mask()[:np.asarray(objective.sigma).size]
     for k in range(effects.rounds):
         omega = objective.omega.copy()
+        reweight = 0.0  # the largest relative change of σ at the cells' models since the last round
+        if problem.reweighted:
+            sigma = np.asarray(objective.model_sigma(z))
+            if np.all(np.isfinite(sigma)):
+                if k > 0:  # the first: σ at the start's model, the fixed-effects fit's weights
+                    old = np.asarray(objective.sigma).ravel()[data]
+                    reweight = float(np.max(np.abs(sigma.ravel()[data] / old - 1.0), initial=0.0))
+                objective.sigma = jnp.asarray(sigma)
         say(f"round {k + 1}: PNLS at ω = {', '.join(f'{w:.3g}' for w in omega)}", flush=True)
         z, info = effects.solver.run(objective, z, progress=progress)
         r, J = np.asarray(info["residuals"]), np.asarray(info["jacobian"])
@@ -371,10 +393,11 @@ def fit_population(problem: FitProblem, start: FitResult, effects: RandomEffects
         new, value = laplace.best_omega(effects.bounds, start=omega)
         step_failures += laplace.failures
         rounds.append({"omega": omega.tolist(), "loss": 0.5 * float(r @ r), "outcome": info["outcome"],
-                       "iterations": int(info["iterations"]), "next_omega": new.tolist(), "neg2_log_l": value})
+                       "iterations": int(info["iterations"]), "next_omega": new.tolist(), "neg2_log_l": value,
+                       "weights_change": reweight})
         say(f"  PNLS {info['outcome']} (loss {0.5 * float(r @ r):.6g}); Laplace ω step: "
             f"{', '.join(f'{w:.3g}' for w in new)}", flush=True)
-        done = bool(np.all(np.abs(new / omega - 1.0) < effects.tol))
+        done = bool(np.all(np.abs(new / omega - 1.0) < effects.tol)) and reweight < effects.tol
         if done or k == effects.rounds - 1 or info["outcome"] == "failed":
             converged = done and info["outcome"] == "converged"
             break

@@ -1,13 +1,17 @@
 """A Bayesian posterior of a `FitProblem` by NUTS (blackjax), with ArviZ diagnostics and output.
 
 The target density over the packed unknowns x = [u_1 … u_p, onset_1 … onset_n] (fit units:
-log parameters, or logits of bounded ones, and the onsets in s) is the fit's own likelihood,
+log parameters, or logits of bounded ones, and the onsets in s) is the Gaussian likelihood of
+the problem's error model with σ at the model's curve,
 
-    log π(x) = −½ Σ r_i(x)²,
+    log π(x) = −½ Σ r_i(x)² − Σ_data ln σ_i(x),
 
-with r the residuals of `FitProblem.residuals`: the weighted data residuals (A_model −
-A_obs)/σ_obs, σ_obs from the problem's `ErrorModel` taken as known (times `error_scale`), then
-one residual per prior, (u − u_prior)/sd, i.e. a log-normal prior on θ. A parameter without a
+with r the residuals of `FitProblem.residuals`: the data residuals (A_model − A_obs)/σ, σ =
+`FitProblem.model_sigma` at x (the `ErrorModel` at A_model(x), taken as known, times
+`error_scale`; a frame's own σ as given), then one residual per prior, (u − u_prior)/sd, i.e. a
+log-normal prior on θ. σ varies with x here (a full likelihood, not the fit's least squares with
+weights held fixed), so its ln σ term is kept and its derivative enters the gradient; σ at the
+observations would bias the posterior low as it biases a fit (`fitting.reweighting`). A parameter without a
 prior has a flat prior on its fit unit u: p(θ) ∝ 1/θ for a log parameter (scale invariant),
 flat in the logit for a bounded one; the onsets are flat. Flat priors are improper: where the
 data leave a direction unconstrained (t0 traded against s0 and σ_prot,max along a ridge, say)
@@ -73,7 +77,7 @@ class Posterior:
       parameter; the onsets enter only the interpolation) or "reverse" (reverse mode through the
       checkpointed scan). Forward is the default: for 3 parameters it compiles and runs faster
       (docs/performance.md §2: 65 vs 103 s to compile, 0.36 vs 0.60 s to run at 8 + 4 elements).
-    - `error_scale`: σ_obs is multiplied by this (1: the `ErrorModel` as given; the fit's
+    - `error_scale`: σ (at the model) is multiplied by this (1: the `ErrorModel` as given; the fit's
       √s² puts the posterior on the footing of the profile intervals, which rescale by s²).
     - `chunk`: iterations per compiled call (a progress line after each).
     - `max_rhat`, `min_ess`: the checks of the result (`PosteriorResult.checks`): every
@@ -218,7 +222,8 @@ def _arviz():
 
 
 def log_density(problem: FitProblem, simulator, t_grid, gradient="forward", error_scale=1.0, on_status=None):
-    """x -> log π(x) = −½‖r‖² (module docstring) for one unknown vector, with its own gradient rule.
+    """x -> log π(x) = −½‖r‖² − Σ ln σ (module docstring: σ at the model's curve at x) for one
+    unknown vector, with its own gradient rule.
 
     `simulator` is `FitProblem.simulator` at a fixed budget. The value and the gradient are
     computed together (a `jax.custom_vjp`), so a failed run (any status ≠ 0) or a non-finite
@@ -226,11 +231,12 @@ def log_density(problem: FitProblem, simulator, t_grid, gradient="forward", erro
     `on_status(status)`, if given, is called on the host with the runs' statuses (once per batch).
     """
     p = problem.n_free
-    weight = jnp.asarray(np.where(problem.data_mask(), 1.0 / error_scale, 1.0))
+    measured = jnp.asarray(problem.data_mask()[:problem.data_mask().size - len(problem.priors)])  # the data entries
 
     def from_areas(x, a):
-        r = problem.residuals(x, a, t_grid) * weight
-        return -0.5 * jnp.sum(r * r)
+        sigma = error_scale * problem.model_sigma(x[p:], a, t_grid)  # differentiated: a full likelihood
+        r = problem.residuals(x, a, t_grid, sigma)
+        return -0.5 * jnp.sum(r * r) - jnp.sum(jnp.where(measured, jnp.log(sigma).ravel(), 0.0))
 
     def cost(x):
         a, (status, _) = simulator(x[None, :p], t_grid)

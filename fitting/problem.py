@@ -12,9 +12,15 @@ packed in one vector x = [u_1 … u_p, onset_1 … onset_n]:
 Every ligand density of the data is simulated in one `vmap` (the discrete model's average over
 lateral site shifts is the same `vmap`) on a uniform save grid; the simulated contact area at the
 observed times is a cubic Hermite interpolant of that grid, differentiable in both the parameters
-and the onsets. Residuals are weighted, (A_model − A_obs)/σ_obs with σ_obs² = a² + (r·A_obs)²
-(`ErrorModel`), or the frame's own σ where the data give one (`Curve.sigma`, the CSV column
-sigma_um2), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
+and the onsets. Residuals are weighted, (A_model − A_obs)/σ, followed by one residual per prior,
+(u − u_prior)/sd (a log-normal prior on θ). σ² = a² + (r·A)² (`ErrorModel`) is evaluated at the
+*model's* curve A = A_model, not at the observation: with a relative part r, σ at the observation
+weighs an observation below the curve more than one above it and biases the fit low by about 2r²,
+while the quasi-likelihood equation Σ (A_obs − A_model)·∂A_model/∂θ / σ(A_model)² = 0 is unbiased.
+The σ of each frame is an array held fixed during a least-squares solve (`curve_residuals`'
+`sigma`, from `model_sigma` at the current estimate): `fitting.fit` reweights between solves
+(`fitting.reweighting.Reweighting`), so the loss stays a sum of squares. A frame's own σ where the
+data give one (`Curve.sigma`, the CSV column sigma_um2) is absolute: it is used as given.
 
 Further observables of the same frames (the cell's surface area A_cell and its height, optional
 CSV columns, `fitting.data.OBSERVABLE_COLUMNS`) enter the same way, each with its own
@@ -62,8 +68,8 @@ OBSERVABLE_ERRORS = {"cell_area": ErrorModel(absolute=5.0, relative=0.02),
 
 
 def _sigma(errors, values, own):
-    """σ_obs of measured `values`: `own` (a frame's own σ) where it is not NaN, else the
-    `ErrorModel` `errors`' σ of the value."""
+    """σ of frames whose curve takes `values` (the model's, in a fit): `own` (a frame's own σ,
+    absolute) where it is not NaN, else the `ErrorModel` `errors`' σ at the value."""
     return jnp.where(jnp.isnan(own), errors.sigma(values), own)
 
 
@@ -349,11 +355,13 @@ class FitProblem:
 
         return areas
 
-    def area_sigma(self, curve):
-        """σ_obs (µm²) of each frame of `curve`'s contact area: the frame's own (`Curve.sigma`)
-        where it gives one, else the `errors` model's."""
+    def area_sigma(self, curve, model=None):
+        """σ (µm²) of each frame of `curve`'s contact area: the frame's own (`Curve.sigma`) where
+        it gives one, else the `errors` model's at `model` (the fitted curve at the frames, as a
+        fit weighs them); without `model`, at the observed areas."""
         own = np.full(curve.area.shape, np.nan) if curve.sigma is None else curve.sigma
-        return np.asarray(_sigma(self.errors, jnp.asarray(curve.area), jnp.asarray(own)))
+        at = curve.area if model is None else np.asarray(model, float)
+        return np.asarray(_sigma(self.errors, jnp.asarray(at), jnp.asarray(own)))
 
     def _measured(self):
         """[(values, mask, ErrorModel, own σ)] of each fitted observable, padded like
@@ -365,32 +373,77 @@ class FitProblem:
             out.append((values, mask, errors, np.full(values.shape, np.nan)))
         return out
 
-    def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False):
-        """Weighted data residuals of each curve, shape (n_curves, n_series·longest curve): the
-        curve's observables side by side (`series` order), padding and unmeasured frames 0.
-        `a_grid` comes from `simulator(config, per_curve)`."""
+    @property
+    def reweighted(self):
+        """Whether σ depends on the curve it is evaluated at: an error model with a relative part
+        on a fitted observable (for the contact area, on a frame without its own σ). Where it
+        does not, σ at the model is σ at the data and `fit` runs no reweighting round."""
+        for values, mask, errors, own in self._measured():
+            if errors.relative != 0 and np.any(mask & np.isnan(own)):
+                return True
+        return False
+
+    def curve_model(self, onsets, a_grid, t_grid, per_curve=False):
+        """The simulated observables at the observed frames (Hermite interpolation of `a_grid`
+        at t − onset), shape (n_curves, n_series·longest curve) like `curve_residuals`."""
         pad = self.curves.padded()
         idx = jnp.arange(self.n_curves) if per_curve else jnp.asarray(self.density_index())
         n_rows = self.n_curves if per_curve else len(self.densities)
         dt = t_grid[1] - t_grid[0]
-        blocks = []
-        for o, (values, mask, errors, own) in enumerate(self._measured()):
-            def curve(t, y, own, ok, k, onset, errors=errors):
-                model = hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
-                return jnp.where(ok, (model - y) / _sigma(errors, y, own), 0.0)
 
-            blocks.append(jax.vmap(curve)(jnp.asarray(pad.t), jnp.asarray(values), jnp.asarray(own),
-                                          jnp.asarray(mask), o * n_rows + idx, onsets))
-        return jnp.concatenate(blocks, axis=1)
+        def curve(t, k, onset):
+            return hermite_interpolate(t_grid[0], dt, a_grid[k], t - onset)
+
+        t = jnp.asarray(pad.t)
+        return jnp.concatenate([jax.vmap(curve)(t, o * n_rows + idx, onsets) for o in range(len(self.series))],
+                               axis=1)
+
+    def sigma_at(self, values):
+        """σ of every frame for curves taking `values` (n_curves, n_series·longest curve; the
+        shape of `curve_residuals`): each observable's `ErrorModel` at the value, the frame's own
+        σ where the data give one (not reweighted: it is absolute), 1 where nothing is measured."""
+        measured = self._measured()
+        n = measured[0][0].shape[1]
+        return jnp.concatenate([jnp.where(mask, _sigma(errors, values[:, o * n:(o + 1) * n], jnp.asarray(own)), 1.0)
+                                for o, (_, mask, errors, own) in enumerate(measured)], axis=1)
+
+    def model_sigma(self, onsets, a_grid, t_grid, per_curve=False):
+        """σ at the model's curve (`sigma_at` of `curve_model`): the weights of a fit at the
+        estimate that simulated `a_grid`, to be held fixed (`curve_residuals`' `sigma`)."""
+        return self.sigma_at(self.curve_model(onsets, a_grid, t_grid, per_curve))
+
+    def observed_sigma(self):
+        """σ at the observations (`sigma_at` of the data), shape as `curve_residuals`: only the
+        pilot weights of a fit's global search and first polish, before σ is taken at the model
+        (σ at the observation biases a fit with a relative error low)."""
+        return np.asarray(self.sigma_at(jnp.asarray(np.concatenate([v for v, _, _, _ in self._measured()], axis=1))))
+
+    def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False, sigma=None):
+        """Weighted data residuals of each curve, shape (n_curves, n_series·longest curve): the
+        curve's observables side by side (`series` order), padding and unmeasured frames 0.
+        `a_grid` comes from `simulator(config, per_curve)`.
+
+        `sigma`: the σ of every entry (that shape; `model_sigma` at the current estimate),
+        data held fixed: the residuals are (A_model − A_obs)/sigma and their derivatives those
+        of A_model alone, so the loss is a sum of squares with weights as an argument (no
+        recompilation when they change). None: σ at this `a_grid`'s own curve (`model_sigma`),
+        likewise not differentiated (`jax.lax.stop_gradient`)."""
+        model = self.curve_model(onsets, a_grid, t_grid, per_curve)
+        measured = self._measured()
+        values = jnp.asarray(np.concatenate([v for v, _, _, _ in measured], axis=1))
+        mask = jnp.asarray(np.concatenate([m for _, m, _, _ in measured], axis=1))
+        sigma = jax.lax.stop_gradient(self.sigma_at(model)) if sigma is None else sigma
+        return jnp.where(mask, (model - values) / sigma, 0.0)
 
     def prior_residuals(self, u):
         """(u − u_prior)/sd of each prior (log-normal priors), from the free parameters u."""
         return jnp.asarray([(u[self.free.index(n)] - self.to_u(n, v)) / sd for n, (v, sd) in self.priors.items()],
                            dtype=u.dtype)
 
-    def residuals(self, x, a_grid, t_grid):
-        """Weighted data residuals (padded, masked to 0) followed by the prior residuals."""
-        data = self.curve_residuals(self.onsets(x), a_grid, t_grid)
+    def residuals(self, x, a_grid, t_grid, sigma=None):
+        """Weighted data residuals (padded, masked to 0; `sigma` as in `curve_residuals`)
+        followed by the prior residuals."""
+        data = self.curve_residuals(self.onsets(x), a_grid, t_grid, sigma=sigma)
         return jnp.concatenate([data.ravel(), self.prior_residuals(x[:self.n_free])])
 
     def data_mask(self):
@@ -398,10 +451,10 @@ class FitProblem:
         mask = np.concatenate([m for _, m, _, _ in self._measured()], axis=1).ravel()
         return np.concatenate([mask, np.zeros(len(self.priors), bool)])
 
-    def data_sigma(self):
-        """σ_obs of the observations, in the order of `residuals`' entries where `data_mask`."""
-        measured = self._measured()
-        sigma = np.concatenate([np.asarray(_sigma(e, jnp.asarray(v), jnp.asarray(own))) for v, _, e, own in measured],
-                               axis=1)
-        mask = np.concatenate([m for _, m, _, _ in measured], axis=1)
+    def data_sigma(self, sigma=None):
+        """σ of the observations, in the order of `residuals`' entries where `data_mask`: of the
+        weights `sigma` (shaped as `curve_residuals`; a fit's `Objective.sigma`), by default
+        σ at the observations (`observed_sigma`)."""
+        sigma = self.observed_sigma() if sigma is None else np.asarray(sigma)
+        mask = np.concatenate([m for _, m, _, _ in self._measured()], axis=1)
         return sigma.ravel()[mask.ravel()]

@@ -27,7 +27,9 @@ parameter; for a bounded one, its `FitProblem.bounds` pulled in by 10⁻³ of th
 coordinate of lo and hi is ∓∞); each onset within ± `onset_window` s of its starting value.
 
 The objective is the fit's own (`fitting.fitter.Objective`): cost f = ½‖r‖² (r: the weighted
-residuals, priors included), gradient Jᵀr, Hessian approximated by Gauss–Newton JᵀJ, residuals r
+residuals, priors included; weighted by the objective's `sigma`, held fixed: σ at the
+observations for a new `Objective`, the pilot weights of `fitting.fit`'s search; for a fit's
+final weights, σ at its model, set `objective.sigma = objective.model_sigma(result.x)`), gradient Jᵀr, Hessian approximated by Gauss–Newton JᵀJ, residuals r
 and sensitivities J (finite differences of the simulated curves by default, `FitProblem.jacobian`).
 A request for f or r alone runs one simulation; one that needs a derivative runs the Jacobian's
 batch, which also gives r; the last point's (x, r, J) are cached, so every quantity at the same x

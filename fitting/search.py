@@ -122,7 +122,7 @@ class MultiStart:
         idx = problem.density_index()
         t_model = np.asarray([[_half_rise_time(t_grid, a) for a in g] for g in grids])  # (m, n_d)
         onsets0 = data_half_rise[None, :] - t_model[:, idx]
-        search = _onset_search(problem, objective.t_grid, self.onset_window)
+        search = _onset_search(problem, objective.t_grid, self.onset_window, objective.sigma)
         onsets, loss = jax.vmap(search)(jnp.asarray(U), jnp.asarray(grids), jnp.asarray(onsets0))
         x = np.concatenate([U, np.asarray(onsets)], axis=1)
         loss = np.where(ok & np.isfinite(np.asarray(loss)), np.asarray(loss), np.inf)
@@ -148,16 +148,18 @@ def _half_rise_time(t, a):
     return float(t[k - 1] + (half - a[k - 1]) / (a[k] - a[k - 1]) * (t[k] - t[k - 1]))
 
 
-def _onset_search(problem, t_grid, window, newton_steps=3):
+def _onset_search(problem, t_grid, window, sigma, newton_steps=3):
     """(u, grids, onsets0) → (best onsets, cost): a 1 s grid search of each curve's onset within
     ±window of onsets0, then Newton (Gauss–Newton) steps on each onset, kept where they help.
 
     Each curve's residuals depend on its own onset only, so every curve is searched separately.
+    `sigma`: the weights, held fixed (`Objective.sigma`), so that every start and onset is
+    judged by the same weights.
     """
     offsets = jnp.arange(-window, window + 0.5, 1.0)
 
     def curve_costs(u, grids, onsets):
-        r = problem.curve_residuals(onsets, grids, t_grid)
+        r = problem.curve_residuals(onsets, grids, t_grid, sigma=sigma)
         return jnp.sum(r * r, axis=1)
 
     def search(u, grids, onsets0):
@@ -167,14 +169,15 @@ def _onset_search(problem, t_grid, window, newton_steps=3):
         onsets = onsets0 + offsets[jnp.argmin(costs, axis=0)]
         best = jnp.min(costs, axis=0)
         for _ in range(newton_steps):
-            r, dr = jax.jvp(lambda o: problem.curve_residuals(o, grids, t_grid), (onsets,), (jnp.ones_like(onsets),))
+            r, dr = jax.jvp(lambda o: problem.curve_residuals(o, grids, t_grid, sigma=sigma), (onsets,),
+                            (jnp.ones_like(onsets),))
             g, h = jnp.sum(r * dr, axis=1), jnp.sum(dr * dr, axis=1)
             trial = onsets - jnp.clip(g / jnp.where(h > 0, h, 1.0), -1.0, 1.0)
             c = curve_costs(u, grids, trial)
             better = jnp.isfinite(c) & (c < best)
             onsets, best = jnp.where(better, trial, onsets), jnp.where(better, c, best)
         x = jnp.concatenate([u, onsets])
-        r = problem.residuals(x, grids, t_grid)
+        r = problem.residuals(x, grids, t_grid, sigma)
         return onsets, 0.5 * jnp.sum(r * r)
 
     return search

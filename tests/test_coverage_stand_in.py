@@ -7,9 +7,10 @@ With a few replicates a coverage fraction says little, so what is checked is the
 estimate in units of its interval's own standard error, z = ln(θ̂/θ)/(half-width of the log
 interval/1.96): over replicates, mean 0 and sd 1 where the intervals are right. Intervals 2×
 too narrow or too wide, or a bias of more than about 1.2 standard errors, fail the first test
-(fixed seeds, so it is deterministic); the second shows the bias that a relative error brings
-(strict xfail: it fails once the bias is gone, and then the marker goes). About 20 s each on
-2 cores.
+(fixed seeds, so it is deterministic); the second checks that a relative error brings no bias
+(σ at the fitted model, `fitting.reweighting.Reweighting`: σ at the observed area biased s0 low
+by about 2r², 10 standard errors there), the third that the reweighting reaches its fixed
+point. About 20 s each on 2 cores.
 """
 
 import math
@@ -18,7 +19,7 @@ import numpy as np
 import pytest
 
 import fitting.problem as problem_module
-from fitting import ErrorModel, FitProblem, MultiStart, Profiles, fit
+from fitting import ErrorModel, FitProblem, MultiStart, Profiles, fit, load_result
 from fitting.data import Curve, CurveSet
 from fitting.example import ClosedForm, closed_form_area, noisy_curves
 from jaxspread import Params
@@ -54,6 +55,7 @@ def test_profile_intervals_are_calibrated_on_the_stand_in(monkeypatch):
     for seed in range(6):
         zs, result = _fit(noisy_curves(t, areas, errors, seed, 110.0)[0], errors)
         assert result.outcome == "converged" and result.checks == {} and result.restarts == 0
+        assert result.reweighting == {"rounds": 0, "change_se": 0.0, "weights_change": 0.0}  # σ constant
         assert all(ends == ("closed", "closed") for ends in result.interval_ends.values()), result.interval_ends
         for n in TRUTH:
             z[n].append(zs[n])
@@ -65,13 +67,10 @@ def test_profile_intervals_are_calibrated_on_the_stand_in(monkeypatch):
         assert abs(np.mean(values)) < 3.0 / math.sqrt(len(values)), (n, values)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "ErrorModel.sigma is taken at the observed area (FitProblem.curve_residuals), so an observation "
-    "below the truth weighs more than one above it: the fit is biased low by about 2r² of the "
-    "relative error r (docs/fitting.md, 'Checked end to end on a closed-form stand-in')"))
 def test_a_relative_error_does_not_bias_the_fit(monkeypatch):
-    """r = 0.2 and 20 curves (four densities, five cells each) in one fit make the bias (≈ −2r²
-    ≈ −8 % in s0) several of its standard errors."""
+    """r = 0.2 and 20 curves (four densities, five cells each) in one fit make the bias of σ at
+    the observed area (≈ −2r² ≈ −8 % in s0) several of its standard errors; σ at the model has
+    none."""
     t, areas = _stand_in(monkeypatch, densities=(100.0, 300.0, 1000.0, 3000.0))
     errors = ErrorModel(absolute=0.5, relative=0.2)
     curves = [Curve(f"{c.cell_id}_{seed}", c.density, c.t, c.area)
@@ -80,3 +79,29 @@ def test_a_relative_error_does_not_bias_the_fit(monkeypatch):
     assert result.outcome == "converged"
     for n in TRUTH:
         assert abs(z[n]) < 3.0, (n, z[n], result.values[n])
+    assert result.reweighting["rounds"] >= 1 and result.reweighting["change_se"] <= 1e-3, result.reweighting
+
+
+def test_the_reweighting_reaches_its_fixed_point(monkeypatch, tmp_path):
+    """With r = 0.2 the weights are recomputed at the fitted model until they no longer move the
+    optimum (≤ 1e-3 standard errors), and the reported loss is the one under σ at the reported
+    model: recomputed here from the closed form, without the fit's residual code."""
+    t, areas = _stand_in(monkeypatch, densities=(100.0, 300.0, 1000.0, 3000.0))
+    errors = ErrorModel(absolute=0.5, relative=0.2)
+    data, _ = noisy_curves(t, areas, errors, 0, 110.0)
+    problem = FitProblem(data, "protrusive", tuple(TRUTH), start=Params(**{n: 1.1 * v for n, v in TRUTH.items()}),
+                         errors=errors, dt=1.0)
+    result = fit(problem, search=MultiStart(starts=1, polish=1), intervals=None, progress=False)
+    assert result.outcome == "converged" and "reweighting" not in result.checks, result.checks
+    assert 1 <= result.reweighting["rounds"] <= 5 and result.reweighting["change_se"] <= 1e-3, result.reweighting
+    loss = {"model": 0.0, "observed": 0.0}
+    for c in data:
+        model = np.asarray(closed_form_area(result.values["s0"], result.values["sigma_prot_max"], c.density,
+                                            np.maximum(c.t - result.onsets[c.cell_id], 0.0)))
+        for at, where in ((model, "model"), (c.area, "observed")):
+            loss[where] += 0.5 * float(np.sum(((model - c.area) / errors.sigma(at)) ** 2))
+    assert result.loss == pytest.approx(loss["model"], rel=1e-5)
+    assert abs(result.loss - loss["observed"]) > 1e-2 * result.loss  # not σ at the observations
+    # fit.json reports the rounds and the last change
+    result.save(tmp_path / "fit.json")
+    assert load_result(tmp_path / "fit.json").reweighting == result.reweighting

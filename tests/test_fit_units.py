@@ -84,9 +84,10 @@ def test_residuals_mask_padding_and_append_priors():
     assert r.size == mask.size == 2 * 20 + 1
     assert np.max(np.abs(r[mask])) < 1e-12 and np.all(r[:-1][~mask[:-1]] == 0.0)
     assert r[-1] == pytest.approx(np.log(0.8 / 0.5) / 0.2)
-    # A 2 s onset shifts the model: residuals of the linear curves become −slope·2/σ.
+    # A 2 s onset shifts the model: residuals of the linear curves become −slope·2/σ, σ at the
+    # model's curve (the data less 4 µm²).
     r2 = np.asarray(problem.residuals(x.at[1].set(2.0), a, t_grid))
-    sigma = np.asarray(problem.errors.sigma(jnp.asarray(_curves().curves[0].area)))
+    sigma = np.asarray(problem.errors.sigma(jnp.asarray(_curves().curves[0].area - 4.0)))
     assert np.allclose(r2[1:20], (-4.0 / sigma)[1:], atol=1e-12)
 
 
@@ -321,9 +322,48 @@ def test_frames_with_their_own_sigma_are_weighted_by_it():
     a = jnp.stack([2.0 * t_grid + 1.0, 3.0 * t_grid + 1.0])  # 1 µm² above the data
     x = jnp.asarray(problem.pack(problem.start, [0.0, 0.0]))
     r = np.asarray(problem.residuals(x, a, t_grid))[problem.data_mask()]
-    modelled = np.sqrt(1.5**2 + (0.1 * curves.curves[0].area) ** 2)
+    # the error model at the model's curve, the frames' own σ as given (absolute: not reweighted)
+    modelled = np.sqrt(1.5**2 + (0.1 * (curves.curves[0].area + 1.0)) ** 2)
     expected = np.where(np.isnan(own), modelled, own)
-    assert np.allclose(problem.area_sigma(curves.curves[0]), expected, rtol=1e-14)
+    assert np.allclose(problem.area_sigma(curves.curves[0], curves.curves[0].area + 1.0), expected, rtol=1e-14)
     assert np.allclose(r[:20], 1.0 / expected, rtol=1e-12)
-    assert np.allclose(problem.data_sigma()[:20], expected, rtol=1e-14)
-    assert np.allclose(r[20:], 1.0 / np.sqrt(1.5**2 + (0.3 * t[:12]) ** 2), rtol=1e-12)
+    sigma = problem.model_sigma(jnp.zeros(2), a, t_grid)
+    assert np.allclose(problem.data_sigma(sigma)[:20], expected, rtol=1e-12)
+    assert np.allclose(r[20:], 1.0 / np.sqrt(1.5**2 + (0.1 * (3.0 * t[:12] + 1.0)) ** 2), rtol=1e-12)
+    # at the observations (the pilot weights of a fit's search): the error model at the data
+    observed = np.where(np.isnan(own), np.sqrt(1.5**2 + (0.1 * curves.curves[0].area) ** 2), own)
+    assert np.allclose(problem.area_sigma(curves.curves[0]), observed, rtol=1e-14)
+    assert np.allclose(problem.data_sigma()[:20], observed, rtol=1e-14)
+
+
+def test_the_weights_are_sigma_at_the_model_held_fixed():
+    """σ = a ⊕ b·A is evaluated at the model's curve, not at the observed A (σ at the data gives
+    an observation below the curve more weight than one above it: a fit biased low by ≈ 2b²),
+    and it enters as data: the residuals' derivative is that of A_model alone."""
+    errors = ErrorModel(absolute=1.5, relative=0.1)
+    problem = FitProblem(_curves(), "protrusive", ("s0",), errors=errors)
+    t_grid = jnp.asarray(problem.grid([0.0, 0.0]))
+    a = jnp.stack([2.0 * t_grid + 5.0, 3.0 * t_grid + 5.0])  # 5 µm² above the data
+    x = jnp.asarray(problem.pack(problem.start, [0.0, 0.0]))
+    mask = problem.data_mask()
+    area = np.concatenate([c.area for c in _curves()])
+    at_model = np.sqrt(1.5**2 + (0.1 * (area + 5.0)) ** 2)
+    r = np.asarray(problem.residuals(x, a, t_grid))[mask]
+    assert np.allclose(r, 5.0 / at_model, rtol=1e-12)
+    assert not np.allclose(r, 5.0 / np.sqrt(1.5**2 + (0.1 * area) ** 2), rtol=1e-3)
+    sigma = problem.model_sigma(jnp.zeros(2), a, t_grid)
+    assert sigma.shape == problem.curve_residuals(jnp.zeros(2), a, t_grid).shape
+    assert np.allclose(np.asarray(sigma).ravel()[mask], at_model, rtol=1e-12)
+    assert np.all(np.asarray(sigma).ravel()[~mask] == 1.0)  # padding: finite, unused
+    # weights given are used as they are; their derivative is not taken
+    pilot = problem.observed_sigma()
+    r_pilot = np.asarray(problem.residuals(x, a, t_grid, jnp.asarray(pilot)))[mask]
+    assert np.allclose(r_pilot, 5.0 / np.sqrt(1.5**2 + (0.1 * area) ** 2), rtol=1e-12)
+    for weights in (None, sigma):
+        tangent = jax.jvp(lambda a_: problem.residuals(x, a_, t_grid, weights), (a,), (jnp.ones_like(a),))[1]
+        assert np.allclose(np.asarray(tangent)[mask], 1.0 / at_model, rtol=1e-12)
+    # reweighting is needed only where σ has a relative part on a frame without its own σ
+    assert problem.reweighted
+    assert not FitProblem(_curves(), "protrusive", ("s0",), errors=ErrorModel(1.5, 0.0)).reweighted
+    own = CurveSet(tuple(Curve(c.cell_id, c.density, c.t, c.area, sigma=np.full(c.t.size, 2.0)) for c in _curves()))
+    assert not FitProblem(own, "protrusive", ("s0",), errors=errors).reweighted

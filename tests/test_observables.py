@@ -64,14 +64,17 @@ def test_observables_enter_the_residuals_with_their_own_errors():
     x = jnp.asarray(problem.pack(problem.start, [0.0, 0.0]))
     r = np.asarray(problem.residuals(x, a, t_grid))
     assert r.shape == problem.data_mask().shape and np.max(np.abs(r)) < 1e-9
-    # one σ more of simulated height on curve a: −1 at its measured frames (σ = 0.2 ⊕ 3 %), 0 elsewhere
+    # one σ more of simulated height on curve a: σ_data/σ_model at its measured frames (σ = 0.2 ⊕ 3 %
+    # at the model's height, 1 σ above the data), 0 elsewhere
     e = problem.observables["cell_height"]
     sigma_at = np.asarray(e.sigma(jnp.asarray(8.0 - 0.05 * curves.curves[0].t)))
     a2 = a.at[4].add(jnp.asarray(np.interp(np.asarray(t_grid), curves.curves[0].t, sigma_at)))
     r2 = np.asarray(problem.curve_residuals(jnp.zeros(2), a2, t_grid))
     L = 20
     measured = np.isfinite(curves.curves[0].observed["cell_height"])
-    assert np.allclose(r2[0, 2 * L:][measured], 1.0) and np.all(r2[0, 2 * L:][~measured] == 0.0)
+    at_model = np.asarray(e.sigma(jnp.asarray(8.0 - 0.05 * curves.curves[0].t + sigma_at)))
+    assert np.allclose(r2[0, 2 * L:][measured], (sigma_at / at_model)[measured])
+    assert np.all(r2[0, 2 * L:][~measured] == 0.0)
     assert np.max(np.abs(r2[:, :2 * L])) < 1e-9 and np.max(np.abs(r2[1])) < 1e-9
     # contact area only when asked; an observable the data lack is an error
     assert FitProblem(curves, "protrusive", ("s0",), observables={}).n_data == 32

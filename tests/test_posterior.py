@@ -156,3 +156,31 @@ def test_smoke_run_on_a_coarse_discrete_problem_writes_arviz_outputs(tmp_path):
     assert "diverging" in data.sample_stats and "lp" in data.sample_stats
     for k in ("trace", "pair", "summary"):
         assert (tmp_path / paths[k].split("/")[-1]).stat().st_size > 0
+
+
+@pytest.mark.parametrize("gradient", ["forward", "reverse"])
+def test_the_log_density_takes_sigma_at_the_model_with_its_log_term(gradient):
+    """With a relative error the target is the error model's Gaussian likelihood with σ at the
+    model's curve, −½Σ((A_model − A)/σ(A_model))² − Σ ln σ(A_model), and its gradient includes
+    σ's dependence on x; not σ at the observations (which would bias the posterior low)."""
+    from fitting.posterior import log_density
+
+    base = _linear_problem()
+    errors = ErrorModel(absolute=1.0, relative=0.1)
+    problem = LinearProblem(base.curves, "protrusive", ("s0", "t0"), start=base.start, errors=errors,
+                            priors=base.priors, t_end=60.0, dt=2.0)
+    t_grid = jnp.asarray(problem.grid(TRUE_X[2:]))
+    logp = log_density(problem, problem.simulator(problem.config), t_grid, gradient)
+
+    def reference(x, at_model=True):  # the linear model of `LinearProblem`, at the frames
+        total = -0.5 * (x[1] / 0.5) ** 2  # the prior on t0: (ln t0 − ln 1)/0.5
+        for k, c in enumerate(problem.curves):
+            model = 5.0 + 3.0 * x[1] + (1.0 + 0.5 * x[0] + 0.2 * x[1]) * (k + 1) * (c.t - x[2 + k])
+            sigma = errors.sigma(model if at_model else jnp.asarray(c.area))
+            total = total - 0.5 * jnp.sum(((model - c.area) / sigma) ** 2) - jnp.sum(jnp.log(sigma))
+        return total
+
+    x = jnp.asarray(TRUE_X + np.array([0.05, -0.03, 0.4, -0.3]))
+    assert float(logp(x)) == pytest.approx(float(reference(x)), rel=1e-10)
+    assert abs(float(logp(x)) - float(reference(x, at_model=False))) > 1e-3
+    assert np.allclose(np.asarray(jax.grad(logp)(x)), np.asarray(jax.grad(reference)(x)), rtol=1e-8, atol=1e-10)

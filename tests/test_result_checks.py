@@ -16,7 +16,7 @@ import pytest
 from scipy.optimize import OptimizeResult, least_squares
 
 import fitting.problem as problem_module
-from fitting import Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
+from fitting import Curve, CurveSet, ErrorModel, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
 from fitting.cli import exit_status, format_result
 from fitting.fitter import Objective, _result, load_result
 from fitting.intervals import Profiles
@@ -133,8 +133,9 @@ def test_a_lower_profile_point_restarts_the_fit_and_values_lie_in_their_interval
 
     monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
     curves, _ = closed_form_population(seed=0, spread=0.0, cells=1, densities=(300.0, 3000.0))
+    # σ without a relative part: no reweighting round, which would refit before the profiles
     problem = FitProblem(curves, "protrusive", ("s0", "sigma_prot_max"),
-                         start=Params(s0=0.6, sigma_prot_max=2500.0), dt=1.0)
+                         start=Params(s0=0.6, sigma_prot_max=2500.0), dt=1.0, errors=ErrorModel(2.0, 0.0))
     solver = StopsEarlyOnce()
     result = fit(problem, solver=solver, search=MultiStart(starts=1, polish=1), intervals=Profiles(),
                  progress=False)

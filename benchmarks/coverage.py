@@ -89,7 +89,7 @@ def main(argv=None):
                "residual_variance": result.residual_variance, "values": result.values,
                "intervals": {n: list(v) for n, v in intervals.items()},
                "open": {n: list(v) for n, v in opened.items()}, "ends": {n: list(v) for n, v in ends.items()},
-               "checks": result.checks, "restarts": result.restarts,
+               "checks": result.checks, "restarts": result.restarts, "reweighting": result.reweighting,
                "covered": {n: bool(intervals[n][0] <= truth[n] <= intervals[n][1]) for n in intervals}}
         rows.append(row)
         print(json.dumps(row), flush=True)

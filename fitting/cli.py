@@ -316,6 +316,12 @@ def format_result(result, truth=None):
                          + ("inf" if ident["condition"] is None else f"{ident['condition']:.3g}") + ")")
     if result.restarts:
         lines.append(f"restarts: {result.restarts} (a profile found a lower loss; the fit went on from there)")
+    weights = result.reweighting or {}
+    if weights.get("rounds"):
+        change = weights.get("change_se")
+        change = "n/a" if change is None or not np.isfinite(change) else f"{change:.2g}"
+        lines.append(f"weights: σ at the fitted model after {weights['rounds']} reweighting rounds (recomputing it "
+                     f"moves the optimum by {change} SE; the polished starts' losses are at σ of the data)")
     n_conv = sum(o["outcome"] == "converged" for o in result.optima)
     lines.append(f"loss {result.loss:.6g} ({result.outcome}: {result.message}); {len(result.starts)} starts, "
                  f"{len(result.optima)} polished ({n_conv} converged), losses "

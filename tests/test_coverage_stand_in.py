@@ -20,6 +20,7 @@ import pytest
 
 import fitting.problem as problem_module
 from fitting import ErrorModel, FitProblem, MultiStart, Profiles, fit, load_result
+from fitting.cli import format_result
 from fitting.data import Curve, CurveSet
 from fitting.example import ClosedForm, closed_form_area, noisy_curves
 from jaxspread import Params
@@ -102,6 +103,7 @@ def test_the_reweighting_reaches_its_fixed_point(monkeypatch, tmp_path):
             loss[where] += 0.5 * float(np.sum(((model - c.area) / errors.sigma(at)) ** 2))
     assert result.loss == pytest.approx(loss["model"], rel=1e-5)
     assert abs(result.loss - loss["observed"]) > 1e-2 * result.loss  # not σ at the observations
-    # fit.json reports the rounds and the last change
+    # fit.json and the table report the rounds and the last change
     result.save(tmp_path / "fit.json")
     assert load_result(tmp_path / "fit.json").reweighting == result.reweighting
+    assert f"σ at the fitted model after {result.reweighting['rounds']} reweighting rounds" in format_result(result)

@@ -1,9 +1,12 @@
 """pyPESTO's multi-start and profiles against `fitting.fit`, on one problem: optima, intervals, time.
 
-    python benchmarks/pypesto_compare.py [--starts 5] [--duration 180] [--json] [--quick]
+    python benchmarks/pypesto_compare.py [--starts 5] [--duration 180] [--json] [--quick] [--hdf5 FILE]
 
-Needs the `pypesto` extra (`pip install -e '.[pypesto]'`); without it the script says so and exits
-0. The problem: the discrete model (Config(n_free=8, n_disk=4)) at 300 and 3000 µm⁻², data
+Needs the `pypesto` extra (`pip install -e '.[pypesto]'`); without it the script says so in one
+line on stderr and exits with status 1, before any work. `--hdf5 FILE` also writes pyPESTO's
+result (starts and profiles) with pyPESTO's own store (`fitting.pypesto_problem.save_result`).
+
+The problem: the discrete model (Config(n_free=8, n_disk=4)) at 300 and 3000 µm⁻², data
 simulated at s0 = 0.7, t0 = 50 s, σ_prot,max = 3200 Pa every 2 s for `--duration` s with 3 %
 noise and arbitrary onsets (as tests/test_fit.py), fitted for (s0, t0, σ_prot,max) and the two
 onsets from a start 30 % off, with ErrorModel(0.5, 0.03) (the noise's size, so s² ≈ 1).
@@ -36,6 +39,7 @@ import contextlib
 import inspect
 import json
 import math
+import os
 import sys
 import time
 
@@ -152,14 +156,15 @@ class Logged:
         return self._log("residuals + Jacobian", self.objective.residuals_and_jacobian, x)
 
 
-def pypesto_side(problem, objective, onsets, names, profiled, starts, quick):
-    """to_pypesto + multi-start + profiles: (values, loss, intervals, (fit s, profile s), extra)."""
+def pypesto_side(problem, objective, onsets, names, profiled, starts, quick, hdf5=None):
+    """to_pypesto + multi-start + profiles: (values, loss, intervals, (fit s, profile s), extra);
+    with `hdf5`, pyPESTO's result is written to that file (`save_result`)."""
     import numpy as np
     import pypesto
     import pypesto.optimize
     import pypesto.profile
 
-    from fitting.pypesto_problem import to_pypesto
+    from fitting.pypesto_problem import save_result, to_pypesto
 
     t = time.perf_counter()
     pp = to_pypesto(problem, Logged(objective), spread=SPREAD[quick], onset_window=WINDOW, onsets=onsets)
@@ -183,6 +188,8 @@ def pypesto_side(problem, objective, onsets, names, profiled, starts, quick):
         pp, result, refit, profile_index=index, profile_options=options, progress_bar=False,
         next_guess_method="fixed_step" if quick else "adaptive_step_order_1")
     t_prof = time.perf_counter() - t
+    if hdf5:
+        save_result(result, hdf5)
     profiles = result.profile_result.list[0]
     fmin = min([fbest] + [float(np.nanmin(profiles[i].fval_path)) for i in index])
     s2 = 2.0 * fmin / max(problem.n_data - x.size, 1)
@@ -213,12 +220,16 @@ def main():
     ap.add_argument("--duration", type=float, help="length of the curves (s); 180, quick 40")
     ap.add_argument("--json", action="store_true", help="also print one JSON line")
     ap.add_argument("--quick", action="store_true", help="smoke run on tiny sizes (see the docstring)")
+    ap.add_argument("--hdf5", metavar="FILE", help="also write pyPESTO's result (starts, profiles) to this HDF5 file")
     args = ap.parse_args()
     try:
         import pypesto  # noqa: F401
     except ImportError:
-        print("skipped: pyPESTO is not installed (pip install -e '.[pypesto]')")
-        return 0
+        print("pypesto_compare.py: error: pyPESTO is not installed: pip install -e '.[pypesto]'", file=sys.stderr)
+        return 1
+    if args.hdf5 and not os.path.isdir(os.path.dirname(os.path.abspath(args.hdf5))):
+        print(f"pypesto_compare.py: error: --hdf5 {args.hdf5}: no such folder", file=sys.stderr)
+        return 2
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -250,8 +261,10 @@ def main():
     print("pyPESTO ...", flush=True)
     profiled = ("t0",) if args.quick else names
     q_values, q_loss, q_iv, (q_fit, q_prof), q_extra = pypesto_side(
-        problem, objective, onsets, names, profiled, starts, args.quick)
+        problem, objective, onsets, names, profiled, starts, args.quick, args.hdf5)
     print(f"  loss {q_loss:.6g} in {q_fit:.0f} s + profiles {q_prof:.0f} s", flush=True)
+    if args.hdf5:
+        print(f"  wrote pyPESTO's result to {args.hdf5}", flush=True)
 
     head = f"{'':22s} {'truth':>7s} | {'ours':>8s} {'95 % profile':>20s} | {'pyPESTO':>8s} {'95 % profile':>20s}"
     print()

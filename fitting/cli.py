@@ -9,7 +9,8 @@
   when present. `--random-effects s0[,...]` then fits a log-normal population with per-cell
   values of those parameters (`DIR/population.json`, `DIR/population.png`); `--posterior`
   samples the posterior by NUTS around the fit (`DIR/posterior/`: posterior.nc, summary.json,
-  trace.png, pair.png; for small problems).
+  trace.png, pair.png; for small problems); `--petab` writes the problem as PEtab tables with the
+  fit's values (`DIR/petab/`, `fitting.petab_export`).
 - `jaxspread demo [--out DIR]`: the main job on the bundled synthetic example data: the paper's
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
@@ -418,6 +419,14 @@ def run_posterior(args, problem, result, out):
     return post
 
 
+def run_petab(problem, result, out):
+    """The problem as PEtab tables, nominal values the fit's (`fitting.petab_export.write_petab`),
+    in DIR/petab/; returns their names relative to DIR."""
+    from .petab_export import write_petab
+
+    return [f"petab/{name}" for name in write_petab(problem, out / "petab", result)]
+
+
 def _random_effects(args, problem):
     names = tuple(n.strip() for n in (getattr(args, "random_effects", None) or "").split(",") if n.strip())
     for name in names:
@@ -442,6 +451,9 @@ def _cmd_fit(args):
         files = fit_files(result)
         say(format_result(result), f"wrote {out / 'fit.json'}, " + ", ".join(files[1:]))
         status = exit_status(result)
+        if getattr(args, "petab", False):
+            files += run_petab(problem, result, out)
+            say(f"wrote {out / 'petab'}/: the problem as PEtab tables (what they leave out: petab/README.md)")
         stages = {}  # the population's and the posterior's results, for --json
         if getattr(args, "random_effects", None):
             population = run_population(args, problem, result, out)
@@ -529,6 +541,10 @@ def add_fit(subparsers):
                    help="warm-up and kept draws per chain (default %(default)s)")
     p.add_argument("--chains", type=number(1, 64, integer=True), default=4, metavar="N",
                    help="posterior chains, run in one vmap (default %(default)s)")
+    p.add_argument("--petab", action="store_true",
+                   help="after the fit, write the problem as PEtab v1 tables with the fitted values "
+                   "(DIR/petab/: problem.yaml, conditions, measurements, observables, parameters; what "
+                   "PEtab cannot express, such as the model itself, in DIR/petab/README.md)")
     p.set_defaults(handler=_cmd_fit)
 
 

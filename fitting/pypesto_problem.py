@@ -41,8 +41,11 @@ the estimated s² = Σr²/(n − p). Compare intervals with that in mind (benchm
 reads both off with the same s²). The objective shares compiled simulators between copies
 (pyPESTO deep-copies problems), and cannot be pickled: use pyPESTO's default single-core engine.
 
+`save_result` writes a pyPESTO `Result` (its problem, starts, profiles and samples) to an HDF5
+file with pyPESTO's own store, which `pypesto.store.read_result` reads back.
+
 The bounds, names and cached evaluator (`packed_bounds`, `x_names`, `x_scales`,
-`CachedEvaluator`) need no pyPESTO; only `to_pypesto` imports it.
+`CachedEvaluator`) need no pyPESTO; only `to_pypesto` and `save_result` import it.
 """
 
 from __future__ import annotations
@@ -52,7 +55,8 @@ import math
 
 import numpy as np
 
-__all__ = ["CachedEvaluator", "default_objective", "packed_bounds", "to_pypesto", "x_names", "x_scales"]
+__all__ = ["CachedEvaluator", "default_objective", "packed_bounds", "save_result", "to_pypesto", "x_names",
+           "x_scales"]
 
 BOUND_MARGIN = 1e-3  # fraction of a FitProblem bound's range kept off each end (logit(1e-3) ≈ −6.9)
 
@@ -177,11 +181,7 @@ def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=No
     **Returns:** the `pypesto.Problem`; its objective (a `pypesto.objective.Objective`) keeps the
     `CachedEvaluator` as `.evaluator`.
     """
-    try:
-        import pypesto
-    except ImportError as e:
-        raise ImportError("fitting.pypesto_problem needs pyPESTO: pip install -e '.[pypesto]'") from e
-
+    pypesto = _import_pypesto()
     if objective is None:
         objective, auto = default_objective(problem)
         onsets = auto if onsets is None else onsets
@@ -194,6 +194,35 @@ def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=No
     pobj = _objective_class(pypesto)(evaluator, names)
     return pypesto.Problem(pobj, lb, ub, x_names=names, x_scales=x_scales(problem), x_guesses=[x0],
                            copy_objective=False)
+
+
+def save_result(result, path):
+    """Write the pyPESTO `Result` `result` to the HDF5 file `path` (replacing a file there) with
+    pyPESTO's own store, `pypesto.store.write_result`: the problem's bounds, names and scales (not
+    its objective, which cannot be stored), every start's optimum (x in fit units, fval = ½‖r‖²),
+    and the profiles and samples where the result has them. Read it back with
+    `pypesto.store.read_result(path, optimize=True, profile=True)`.
+
+    **Returns:** the path, a `pathlib.Path`.
+    """
+    import pathlib
+
+    _import_pypesto()
+    import pypesto.store
+
+    path = pathlib.Path(path)
+    if path.exists():
+        path.unlink()  # pyPESTO's writers add groups to an existing file: start from an empty one
+    pypesto.store.write_result(result, str(path), overwrite=True)
+    return path
+
+
+def _import_pypesto():
+    try:
+        import pypesto
+    except ImportError as e:
+        raise ImportError("fitting.pypesto_problem needs pyPESTO: pip install -e '.[pypesto]'") from e
+    return pypesto
 
 
 def _objective_class(pypesto):

@@ -33,6 +33,8 @@ OUTPUT_FILES = (
     "fit.json", "fit.png", "waterfall.png", "profiles.png", "fit_state.json", "population.json", "population.png",
     "summary.png",  # fit and demo
     "posterior/posterior.nc", "posterior/summary.json", "posterior/trace.png", "posterior/pair.png",  # --posterior
+    "petab/problem.yaml", "petab/conditions.tsv", "petab/measurements.tsv", "petab/observables.tsv",
+    "petab/parameters.tsv", "petab/README.md",  # fit --petab
     "run.log",  # every command
 )
 

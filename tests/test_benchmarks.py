@@ -23,6 +23,8 @@ def test_benchmarks_exist():
 @pytest.mark.slow
 @pytest.mark.parametrize("script", SCRIPTS, ids=[s.name for s in SCRIPTS])
 def test_quick(script, tmp_path):
+    if script.name == "pypesto_compare.py":  # an optional extra; without it the script exits 1 (test_pypesto.py)
+        pytest.importorskip("pypesto")
     path = [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
     proc = subprocess.run([sys.executable, str(script), "--quick"], cwd=tmp_path, env=env,

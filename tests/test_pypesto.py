@@ -209,3 +209,38 @@ def test_pypesto_profile_gives_the_linear_models_interval(pypesto):
     half = 1.959963984540054 * math.sqrt(np.linalg.inv(fake.A.T @ fake.A)[0, 0])
     assert lo == pytest.approx(fake.optimum()[0] - half, abs=0.02 * half)
     assert hi == pytest.approx(fake.optimum()[0] + half, abs=0.02 * half)
+
+
+def test_save_result_writes_pypestos_hdf5_and_the_best_loss_reads_back(pypesto, tmp_path):
+    import pypesto.optimize
+    import pypesto.profile
+    import pypesto.store
+
+    from fitting.pypesto_problem import save_result
+
+    _, fake, pp = _linear_problem(pypesto)
+    opt = pypesto.optimize.ScipyOptimizer(method="ls_trf")
+    result = pypesto.optimize.minimize(pp, opt, n_starts=2, progress_bar=False)
+    result = pypesto.profile.parameter_profile(pp, result, opt, profile_index=[0], progress_bar=False)
+    path = tmp_path / "pypesto.hdf5"
+    path.write_bytes(b"stale")  # replaced, not appended to
+    assert save_result(result, path) == path
+    back = pypesto.store.read_result(path, optimize=True, profile=True)
+    assert back.optimize_result.list[0].fval == result.optimize_result.list[0].fval
+    np.testing.assert_array_equal(back.optimize_result.list[0].x, result.optimize_result.list[0].x)
+    assert list(back.problem.x_names) == ["s0", "t0", "onset[a]", "onset[b]"]
+    np.testing.assert_array_equal(back.profile_result.list[0][0].fval_path, result.profile_result.list[0][0].fval_path)
+
+
+def test_the_comparison_benchmark_fails_in_one_line_without_pypesto():
+    import pathlib
+    import subprocess
+
+    script = pathlib.Path(__file__).resolve().parent.parent / "benchmarks" / "pypesto_compare.py"
+    # `import pypesto` fails in the child as if pyPESTO were not installed.
+    code = ("import runpy, sys; sys.modules['pypesto'] = None; sys.argv = [sys.argv[1], '--quick']; "
+            "runpy.run_path(sys.argv[0], run_name='__main__')")
+    proc = subprocess.run([sys.executable, "-c", code, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert proc.stdout == ""
+    assert proc.stderr == "pypesto_compare.py: error: pyPESTO is not installed: pip install -e '.[pypesto]'\n"

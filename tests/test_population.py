@@ -60,6 +60,8 @@ def test_population_median_spread_and_cells_are_recovered(monkeypatch, tmp_path)
         assert abs(np.log(result.cells[cid]["s0"] / s0)) < 0.05
     assert 0.8 < result.chi2_per_point < 1.25 and result.pooled_chi2_per_point > 3.0 * result.chi2_per_point
     assert result.converged and result.rounds[-1]["outcome"] == "converged"
+    # σ at each cell's own model (a relative error), held fixed within a round: settled at the end
+    assert len(result.rounds) >= 2 and result.rounds[-1]["weights_change"] < 0.02, result.rounds
     assert result.to_json()["spreads"]["s0"] == result.spreads["s0"]
     plot_population(problem, result, tmp_path / "population.png")
     assert (tmp_path / "population.png").stat().st_size > 10_000

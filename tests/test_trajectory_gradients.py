@@ -4,7 +4,8 @@ A fixed time step (Courant and contact-advance limits far above it) keeps the ti
 between the perturbed runs, so finite differences see only the parameters' effect.
 
 The fast suite checks forward mode (what the fits use: `fitting.problem` takes `jax.jacfwd`) on a
-short protrusive trajectory at 8 + 4 elements. Reverse and forward mode for every model at 24 + 12
+short protrusive trajectory, and reverse and forward mode on a short discrete one (bonds and
+protrusion clocks), at 8 + 4 elements. Reverse and forward mode for every model at 24 + 12
 elements are long validation runs (`slow`): each compiles the simulator, its `jax.grad` and its
 `jax.jacfwd`, minutes on 2 cores.
 """
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 
 from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
+
 
 def make_loss(model_name, names, base, dt, t_end, n_free=24, n_disk=12):
     # Steps well inside the Courant limit of each model, but set by `dt` alone.
@@ -42,19 +44,19 @@ CASES = [  # model, parameters, base, values, Δt, t_end, relative FD step
     ("protrusive", ("s0", "sigma_prot_max", "mu"), Params(), (0.8, 3529.0, 1660.0), 0.05, 3.0, (1e-7,) * 3),
     ("brownian", ("rho_l", "sigma_o", "D0"), Params(mu=200.0, rho_l=300.0), (300.0, 368.5, 0.05), 0.005, 0.3, (1e-6,) * 3),
     # The sharp bond rule (width 0.2 nm) makes the loss wrinkle on relative scales ~1e-5 in
-    # σ_prot,max and ρ_l: finite differences need steps below that.
-    pytest.param(
-        "discrete", ("t0", "sigma_prot_max", "rho_l"), Params(), (66.0, 3529.0, 1000.0), 0.05, 3.0, (1e-4, 1e-7, 1e-7),
-        marks=pytest.mark.xfail(strict=True, reason=(
-            "central differences in t0 do not settle (they change by 0.3 % between relative steps "
-            "1e-5 and 1e-7) and stay 0.1–0.4 % from reverse mode, far above the 1e-4 tolerance"))),
+    # σ_prot,max and ρ_l: finite differences need steps below that. In t0 and σ_prot,max the
+    # central differences converge onto reverse mode at second order until rounding takes over
+    # (docs/numerics.md §4, item 8): their steps are 1e-5 and 1e-8, where rounding adds ~1e-5.
+    ("discrete", ("t0", "sigma_prot_max", "rho_l"), Params(), (66.0, 3529.0, 1000.0), 0.05, 3.0, (1e-5, 1e-8, 1e-7)),
 ]
 
 
 def check_against_finite_differences(loss, gradients, names, x0, rel_step):
-    """Each gradient in `gradients` (label → array) agrees with central differences to 1e-4."""
+    """Each gradient in `gradients` (label → array) agrees with central differences to 1e-4;
+    every parameter is checked before a disagreement is reported (all of them in one message)."""
     for label, g in gradients.items():
         assert np.all(np.isfinite(g)), (label, g)
+    wrong = []
     for i in range(len(names)):
         # Small steps: each step's contact advance has kinks (onset of a dip, a new bond) that a
         # large finite-difference step straddles.
@@ -62,8 +64,9 @@ def check_against_finite_differences(loss, gradients, names, x0, rel_step):
         e = jnp.zeros_like(x0).at[i].set(h)
         fd = (float(loss(x0 + e)) - float(loss(x0 - e))) / (2 * h)
         scale = max(abs(fd), 1e-8 * abs(float(loss(x0))) / float(x0[i]))
-        for label, g in gradients.items():
-            assert abs(float(g[i]) - fd) < 1e-4 * scale, (label, names[i], float(g[i]), fd)
+        wrong += [(label, names[i], float(g[i]), fd) for label, g in gradients.items()
+                  if not abs(float(g[i]) - fd) < 1e-4 * scale]
+    assert not wrong, wrong
 
 
 def test_forward_mode_gradient_of_short_trajectory_matches_finite_differences():
@@ -73,6 +76,18 @@ def test_forward_mode_gradient_of_short_trajectory_matches_finite_differences():
     fwd = jax.jit(jax.jacfwd(make_loss(model_name, names, base, dt, t_end, n_free=8, n_disk=4)))(x0)
     assert np.all(np.abs(np.asarray(fwd)) > 0), fwd  # every parameter moves the loss
     check_against_finite_differences(loss, {"jacfwd": fwd}, names, x0, rel_step)
+
+
+def test_discrete_gradients_forward_and_reverse_match_finite_differences():
+    """The discrete model (Eq 12 bonds, Eq 13 clocks) at 8 + 4 elements: reverse and forward mode
+    against central differences, each parameter at a step below the bond rule's wrinkles (t0
+    moves the loss smoothly; σ_prot,max and ρ_l decide when rings bond)."""
+    names, x0, rel_step = ("t0", "sigma_prot_max", "rho_l"), jnp.asarray((66.0, 3529.0, 1000.0)), (1e-4, 1e-6, 1e-6)
+    make = lambda: make_loss("discrete", names, Params(), 0.05, 3.0, n_free=8, n_disk=4)  # noqa: E731
+    rev = jax.jit(jax.grad(make()))(x0)
+    fwd = jax.jit(jax.jacfwd(make()))(x0)
+    assert np.all(np.abs(np.asarray(rev)) > 0), rev
+    check_against_finite_differences(jax.jit(make()), {"grad": rev, "jacfwd": fwd}, names, x0, rel_step)
 
 
 @pytest.mark.slow

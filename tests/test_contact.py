@@ -190,8 +190,11 @@ def test_bond_weight_gradients_through_one_step_match_finite_differences():
     assert 0.05 < out[1] < 0.95, out  # soft
     g = np.asarray(jax.jit(jax.jacfwd(bond))(q))
     assert np.all(np.isfinite(g)) and np.all(np.isfinite(np.asarray(jax.jit(jax.jacrev(bond))(q))))
-    h = 1e-9
-    fd = np.stack([(bond(q + h * e) - bond(q - h * e)) / (2 * h) for e in jnp.eye(2)], axis=1)
+    # A step relative to each input: d_thresh (0.01 µm) is curved on the bond width's scale, so
+    # its step must be small, and the membrane height (0.99) is rounded at steps that small (at
+    # 1e-9 by 1.5e-4 relative; at 1e-6 of each input both columns agree to < 1e-6).
+    h = 1e-6 * np.abs(np.asarray(q))
+    fd = np.stack([(bond(q + hi * e) - bond(q - hi * e)) / (2 * hi) for hi, e in zip(h, jnp.eye(2))], axis=1)
     np.testing.assert_allclose(g, fd, rtol=1e-4, atol=1e-6)
 
 

@@ -1,4 +1,4 @@
-"""Coverage of the 95 % profile-likelihood intervals of `fitting.fit`, on synthetic replicates.
+"""Coverage of the 95 % profile-likelihood intervals of `jaxspread.inference.fit`, on synthetic replicates.
 
 The discrete model is simulated once at known (s0, t0, σ_prot,max) at two ligand densities;
 each replicate draws new measurement noise (σ² = a² + (r·A)², the fit's own error model) and
@@ -8,8 +8,8 @@ truth (target ≥ 85 % for nominal 95 %); an open end counts as reaching the sea
 replicate is printed as one JSON line when done, so a partial run still counts what it reached.
 
 `--stand-in`: the statistics of the method, not of the simulator. The curves and the fits use
-the closed-form stand-in `fitting.example.ClosedForm` (as benchmarks/population_coverage.py
-does: it replaces `fitting.problem.make_simulator`), whose contact area depends on s0 and
+the closed-form stand-in `jaxspread.inference.example.ClosedForm` (as benchmarks/population_coverage.py
+does: it replaces `jaxspread.inference.problem.make_simulator`), whose contact area depends on s0 and
 σ_prot,max only, so those two are fitted (model name "protrusive", save grid dt = 1 s); the
 truth is sampled from `closed_form_area` on a 0.1 s grid. Its loss is smooth and a replicate
 takes seconds, so the coverage it measures is that of the profile intervals themselves.
@@ -46,14 +46,14 @@ def main(argv=None):
                         help="relative part r of the noise σ² = 0.5² + (r·A)² (data and fit)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--stand-in", action="store_true",
-                        help="the closed-form stand-in fitting.example.ClosedForm instead of the discrete model")
+                        help="the closed-form stand-in jaxspread.inference.example.ClosedForm instead of the discrete model")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON line too")
     args = parser.parse_args(argv)
     jax.config.update("jax_enable_x64", True)
 
-    import fitting.problem
-    from fitting import ErrorModel, FitProblem, MultiStart, fit
-    from fitting.example import ClosedForm, closed_form_area, noisy_curves, true_areas
+    import jaxspread.inference.problem
+    from jaxspread.inference import ErrorModel, FitProblem, MultiStart, fit
+    from jaxspread.inference.example import ClosedForm, closed_form_area, noisy_curves, true_areas
     from jaxspread import Config, Params, get_model
 
     densities = (300.0,) if args.quick else tuple(float(d) for d in args.densities.split(","))
@@ -62,12 +62,12 @@ def main(argv=None):
     config = Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4))
     errors = ErrorModel(absolute=0.5, relative=args.relative)
     if args.stand_in:
-        fitting.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (docstring)
+        jaxspread.inference.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (docstring)
         true_values = STAND_IN_TRUTH
         t = np.arange(0.0, t_end + 0.05, 0.1)  # fine, so that noisy_curves' linear interpolation is exact enough
         areas = {rho: np.asarray(closed_form_area(true_values["s0"], true_values["sigma_prot_max"], rho, t))
                  for rho in densities}
-        model, dt, what = "protrusive", 1.0, "closed-form stand-in (fitting.example.ClosedForm)"
+        model, dt, what = "protrusive", 1.0, "closed-form stand-in (jaxspread.inference.example.ClosedForm)"
     else:
         true_values = TRUTH
         t, areas = true_areas(Params(**TRUTH), densities, config, t_end)

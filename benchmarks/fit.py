@@ -36,8 +36,8 @@ def main():
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
-    from fitting import (Curve, CurveSet, FitProblem, ForwardMode, LevenbergMarquardt, MultiStart, OptaxSolver,
-                         example_data_path, fit, load_curves)
+    from jaxspread.inference import (Curve, CurveSet, FitProblem, ForwardMode, LevenbergMarquardt, MultiStart,
+                                     OptaxSolver, example_data_path, fit, load_curves)
     from jaxspread import Config, Params
 
     data = load_curves(example_data_path())

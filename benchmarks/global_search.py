@@ -3,7 +3,7 @@
     python benchmarks/global_search.py [--densities 300,3000] [--n-free 8] [--t-end 120] [--off 0.4]
                                        [--starts 16] [--seeds 1] [--json] [--quick]
 
-Synthetic curves of the discrete model at known (s0, t0, σ_prot,max) (`fitting.example`), then
+Synthetic curves of the discrete model at known (s0, t0, σ_prot,max) (`jaxspread.inference.example`), then
 three fits without intervals: the default global search (`MultiStart(starts)`) from a start
 `--off` off in every parameter (s0 and σ_prot,max up, t0 down); a local fit from the same start
 (`MultiStart(starts=1)`, what `fit` did before the search); and a local fit from the truth. The
@@ -32,8 +32,8 @@ def main():
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
-    from fitting import ErrorModel, FitProblem, LevenbergMarquardt, MultiStart, fit
-    from fitting.example import noisy_curves, true_areas
+    from jaxspread.inference import ErrorModel, FitProblem, LevenbergMarquardt, MultiStart, fit
+    from jaxspread.inference.example import noisy_curves, true_areas
     from jaxspread import Config, Params
 
     densities = (300.0,) if args.quick else tuple(float(d) for d in args.densities.split(","))

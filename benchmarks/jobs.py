@@ -6,7 +6,7 @@ Cases (the `jaxspread` console script of this checkout's environment):
 - `simulate cold` / `simulate warm`: `jaxspread simulate --model protrusive --t-end 200`, the same;
 - `fit 10 cells`: `jaxspread fit` of s0, t0 and σ_prot,max with search and intervals, on 10
   synthetic cells of the discrete model (two densities, 100 and 1000 µm⁻², five cells each,
-  made by `fitting.example.make_example` with seed 7 before the timing; the demo's resolution
+  made by `jaxspread.inference.example.make_example` with seed 7 before the timing; the demo's resolution
   and search: `--n-free 12 --starts 8 --polish 2`), cold cache.
 
 For each case: the wall time of the process, its exit status, the compile and run seconds it
@@ -80,8 +80,8 @@ def run_job(name, args, cache, out, log):
 
 def _synthetic(path, quick):
     """Write the 10-cell synthetic data set (2 cells in --quick) to `path`."""
-    from fitting.data import write_curves
-    from fitting.example import make_example
+    from jaxspread.inference.data import write_curves
+    from jaxspread.inference.example import make_example
 
     import jax
 

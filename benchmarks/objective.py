@@ -1,4 +1,4 @@
-"""The cost of one fit evaluation: the compiled simulator programs of `fitting.Objective`.
+"""The cost of one fit evaluation: the compiled simulator programs of `jaxspread.inference.Objective`.
 
 On the bundled example (discrete model, 4 densities, the save grid of the fit), at the demo's
 resolution (12 + 6 elements) unless `--n-free` is given: the compile time and the median wall
@@ -8,7 +8,7 @@ steps the runs took and the scan length a `lax.scan` would have paid. Prints a t
 load average; `--json PATH` also writes it.
 
 With `--jacobian`, also the Levenberg–Marquardt Jacobian of the curves at the start by each
-strategy of `fitting.problem`: `FiniteDifferences` (the batch program: p + 1 sets) and
+strategy of `jaxspread.inference.problem`: `FiniteDifferences` (the batch program: p + 1 sets) and
 `ForwardMode` (`jax.jacfwd` through the while loop: its own program), with the largest relative
 difference of their parameter columns (a 3 % secant against the pathwise derivative).
 
@@ -42,11 +42,11 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
-    from fitting.data import load_curves
-    from fitting.example import example_data_path
-    from fitting.fitter import prepare
-    from fitting.problem import FitProblem
-    from fitting.search import MultiStart
+    from jaxspread.inference.data import load_curves
+    from jaxspread.inference.example import example_data_path
+    from jaxspread.inference.fitter import prepare
+    from jaxspread.inference.problem import FitProblem
+    from jaxspread.inference.search import MultiStart
     from jaxspread import Config, Params, get_model
 
     model = get_model("discrete")
@@ -90,9 +90,9 @@ def jacobian_rows(problem, objective, repeats):
 
     import numpy as np
 
-    from fitting.fitter import prepare
-    from fitting.problem import FiniteDifferences, ForwardMode
-    from fitting.search import MultiStart, data_half_rise
+    from jaxspread.inference.fitter import prepare
+    from jaxspread.inference.problem import FiniteDifferences, ForwardMode
+    from jaxspread.inference.search import MultiStart, data_half_rise
 
     start = MultiStart(starts=1)  # the problem's start, with its best onsets
     x = start.screen(objective, start.design(problem), data_half_rise(problem), progress=False).x[0]

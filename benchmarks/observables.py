@@ -6,9 +6,9 @@
 After the contact area stops growing, the protrusion decays with t0 while the cell's area,
 tension and height relax on the viscous time µR/τ: observables that see the relaxation should
 constrain t0 where the contact area's plateau does not. One synthetic cell per density
-(`fitting.example.true_series`, s0 = 0.8 µm, t0 = 66 s, σ_prot,max = 3529 Pa, simulated at the
+(`jaxspread.inference.example.true_series`, s0 = 0.8 µm, t0 = 66 s, σ_prot,max = 3529 Pa, simulated at the
 fit's own resolution, so there is no model error), frames every 2 s for `--duration` s with
-the default noise of each observable (`fitting.ErrorModel()`, `fitting.OBSERVABLE_ERRORS`),
+the default noise of each observable (`jaxspread.inference.ErrorModel()`, `jaxspread.inference.OBSERVABLE_ERRORS`),
 all drawn once. The same curves are then fitted (s0, t0, σ_prot,max and the onsets; a local fit
 from the truth) with the contact area only, plus the cell area, plus the height, and plus both,
 and t0 profiled (`Profiles(names=("t0",))`). Prints each 95 % interval, its width relative to
@@ -38,9 +38,9 @@ def main():
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
-    from fitting import (OBSERVABLE_ERRORS, ErrorModel, FitProblem, LevenbergMarquardt, MultiStart, Profiles,
-                         fit)
-    from fitting.example import noisy_curves, true_series
+    from jaxspread.inference import (OBSERVABLE_ERRORS, ErrorModel, FitProblem, LevenbergMarquardt, MultiStart,
+                                     Profiles, fit)
+    from jaxspread.inference.example import noisy_curves, true_series
     from jaxspread import Config, Params
 
     n_free = 6 if args.quick else args.n_free

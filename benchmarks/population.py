@@ -3,7 +3,7 @@
     python benchmarks/population.py [--effects s0] [--n-free 12] [--model discrete] [--cells K]
                                     [--t-max T] [--fixed-iter N] [--json PATH] [--quick]
 
-The bundled example (`fitting.example`) has 20 cells at four IgG densities whose s0, σ_prot,max
+The bundled example (`jaxspread.inference.example`) has 20 cells at four IgG densities whose s0, σ_prot,max
 and t0 are the defaults (0.8 µm, 3529 Pa, 66 s) times log-normal factors (sd of the log 0.1,
 0.1, 0.2), d0 varied by 4 %, simulated at 24 + 12 elements. The fit: s0, t0, σ_prot,max free;
 first the fixed-effects fit (a local Levenberg–Marquardt fit from the defaults, no intervals),
@@ -38,8 +38,8 @@ def main():
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
-    from fitting import (Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, RandomEffects, example_data_path,
-                         fit, fit_population, format_population, load_curves)
+    from jaxspread.inference import (Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, RandomEffects,
+                                     example_data_path, fit, fit_population, format_population, load_curves)
     from jaxspread import Config
 
     curves = load_curves(example_data_path())

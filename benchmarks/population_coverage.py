@@ -4,7 +4,7 @@
                                              [--json PATH] [--quick]
 
 The statistics of the method, not of the simulator: the cells are the closed-form stand-in
-`fitting.example.ClosedForm` (contact area rising exponentially; s0 sets the plateau, σ_prot,max
+`jaxspread.inference.example.ClosedForm` (contact area rising exponentially; s0 sets the plateau, σ_prot,max
 the rate), so one replicate takes seconds. Each replicate draws a population
 (`closed_form_population`: s0 = 0.8 µm · exp(spread·z) per cell, σ_prot,max = 3529 Pa, four
 densities × `--cells` cells, noise of `ErrorModel()`), fits it with fixed effects (a local fit)
@@ -39,12 +39,12 @@ def main():
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
 
-    import fitting.problem
-    from fitting import FitProblem, MultiStart, RandomEffects, fit, fit_population
-    from fitting.example import ClosedForm, closed_form_population
+    import jaxspread.inference.problem
+    from jaxspread.inference import FitProblem, MultiStart, RandomEffects, fit, fit_population
+    from jaxspread.inference.example import ClosedForm, closed_form_population
     from jaxspread import Params
 
-    fitting.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (module docstring)
+    jaxspread.inference.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (module docstring)
     replicates = 2 if args.quick else args.replicates
     truth = {"s0": 0.8, "sigma_prot_max": 3529.0, "spread": args.spread}
     rows = []

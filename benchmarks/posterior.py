@@ -8,11 +8,11 @@ Synthetic curves of one cell (s0 = 0.7 µm, t0 = 50 s, σ_prot,max = 3200 Pa) at
 densities (100, 300, 1000, 3000 µm⁻²), simulated at the fit's own `Config(n_free, n_disk =
 max(n_free // 2, 4))` (so no discretisation error between data and model), every 2 s for
 t_end − 10 s with the noise of ErrorModel(0.5, 0.03) (the fit's error model, so s² ≈ 1) and
-onsets uniform in 15–40 s (`fitting.example.true_areas`, `noisy_curves`, seed 0). Then:
+onsets uniform in 15–40 s (`jaxspread.inference.example.true_areas`, `noisy_curves`, seed 0). Then:
 
-1. `fitting.fit` from the truth (`MultiStart(starts=1, polish=1)`: a local fit, as the global
+1. `jaxspread.inference.fit` from the truth (`MultiStart(starts=1, polish=1)`: a local fit, as the global
    search is not what is compared) with its 95 % profile-likelihood intervals (`Profiles()`);
-2. `fitting.sample_posterior` from that fit (chains around its optimum, its Gauss–Newton
+2. `jaxspread.inference.sample_posterior` from that fit (chains around its optimum, its Gauss–Newton
    covariance as the first mass matrix): the same likelihood, flat priors in log units.
 
 Prints per parameter the profile interval, the 95 % equal-tailed credible interval, the
@@ -23,7 +23,7 @@ writes the numbers. `--quick`: 2 densities, 40 s curves, 4 + 4 elements, no prof
 of 6 + 4 iterations (a smoke run).
 
 `--stand-in`: the statistics of the method, not of the simulator: the closed-form stand-in
-`fitting.example.ClosedForm` replaces `fitting.problem.make_simulator` (as in
+`jaxspread.inference.example.ClosedForm` replaces `jaxspread.inference.problem.make_simulator` (as in
 benchmarks/population_coverage.py) for the data and the fit; it depends on s0 and σ_prot,max
 only, so those two are free (model name "protrusive", save grid dt = 1 s), and the truth is
 sampled from `closed_form_area` on a 0.1 s grid. Its loss is smooth and nearly quadratic in log
@@ -58,7 +58,7 @@ def main():
     ap.add_argument("--json", help="write the numbers to this file")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--stand-in", action="store_true",
-                    help="the closed-form stand-in fitting.example.ClosedForm instead of the simulator")
+                    help="the closed-form stand-in jaxspread.inference.example.ClosedForm instead of the simulator")
     ap.add_argument("--rescale", action="store_true", help="σ_obs × √s² of the fit, as the profile intervals")
     args = ap.parse_args()
     jax.config.update("jax_enable_x64", True)
@@ -70,8 +70,8 @@ def main():
         print("the posterior needs blackjax and arviz (pip install -e '.[posterior]'); skipped")
         return
 
-    from fitting import ErrorModel, FitProblem, MultiStart, Posterior, Profiles, fit, sample_posterior
-    from fitting.example import noisy_curves, true_areas
+    from jaxspread.inference import ErrorModel, FitProblem, MultiStart, Posterior, Profiles, fit, sample_posterior
+    from jaxspread.inference.example import noisy_curves, true_areas
     from jaxspread import Config, Params
 
     quick = args.quick
@@ -82,10 +82,10 @@ def main():
     if args.stand_in:
         import numpy as np
 
-        import fitting.problem
-        from fitting.example import ClosedForm, closed_form_area
+        import jaxspread.inference.problem
+        from jaxspread.inference.example import ClosedForm, closed_form_area
 
-        fitting.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (docstring)
+        jaxspread.inference.problem.make_simulator = lambda model, config, **options: ClosedForm  # the stand-in (docstring)
         truth, model, dt = STAND_IN_TRUTH, "protrusive", 1.0
         t = np.arange(0.0, t_end + 0.05, 0.1)  # fine, so that noisy_curves' linear interpolation is exact enough
         areas = {rho: np.asarray(closed_form_area(truth["s0"], truth["sigma_prot_max"], rho, t)) for rho in densities}
@@ -123,7 +123,7 @@ def main():
     onset_ess = min(post.summary[f"onset[{c}]"]["ess_bulk"] for c in post.cells)
     onset_rhat = max(post.summary[f"onset[{c}]"]["r_hat"] for c in post.cells)
 
-    what = ("closed-form stand-in (fitting.example.ClosedForm)" if args.stand_in
+    what = ("closed-form stand-in (jaxspread.inference.example.ClosedForm)" if args.stand_in
             else f"{args.model} model, {n_free} + {config.n_disk} elements")
     print(f"\n{what}, {len(densities)} curves "
           f"({', '.join(f'{d:g}' for d in densities)} µm⁻²) of {t_end - 4:.0f} s, {settings.chains} chains × "

@@ -1,4 +1,4 @@
-"""pyPESTO's multi-start and profiles against `fitting.fit`, on one problem: optima, intervals, time.
+"""pyPESTO's multi-start and profiles against `jaxspread.inference.fit`, on one problem: optima, intervals, time.
 
     python benchmarks/pypesto_compare.py [--starts 5] [--duration 180] [--json] [--quick]
 
@@ -8,10 +8,10 @@ simulated at s0 = 0.7, t0 = 50 s, σ_prot,max = 3200 Pa every 2 s for `--duratio
 noise and arbitrary onsets (as tests/test_fit.py), fitted for (s0, t0, σ_prot,max) and the two
 onsets from a start 30 % off, with ErrorModel(0.5, 0.03) (the noise's size, so s² ≈ 1).
 
-- ours: `fitting.fit(problem)` as a user calls it: the global search (`MultiStart`: 16 starts,
+- ours: `jaxspread.inference.fit(problem)` as a user calls it: the global search (`MultiStart`: 16 starts,
   the best 3 polished by Levenberg–Marquardt) and the 95 % profile intervals `result.intervals`;
 - pyPESTO: `to_pypesto` (bounds start·3^±1 as our search box, onsets ± 20 s) on the same
-  objective (`fitting.fitter.Objective`: residuals and finite-difference Jacobian),
+  objective (`jaxspread.inference.fitter.Objective`: residuals and finite-difference Jacobian),
   `pypesto.optimize.minimize` with scipy's trust-region least squares (`ls_trf`) from `--starts`
   starts (the first the problem's start with our starting onsets, the others uniform in the
   bounds, resampled where the simulation fails), then `pypesto.profile.parameter_profile` of
@@ -23,7 +23,7 @@ Both intervals are where Δχ² = 2(loss − loss_min)/s² ≤ 3.84, s² = 2·lo
 side's own optimum (pyPESTO's own rule, likelihood ratio ≥ exp(−3.84/2) with s² = 1, is in the
 JSON as `interval_ratio`); an end marked * is where the profile stopped at its box without
 crossing. Both sides run on one objective, compiled before either starts (time: "compile"; `fit`
-gets it through `fitting.fitter.prepare`, patched for the call), so the
+gets it through `jaxspread.inference.fitter.prepare`, patched for the call), so the
 wall times are of the work; a step budget one side doubles stays doubled for the other (the JSON
 has `max_steps`). Prints one table; `--json` also one JSON line with the same numbers.
 `--quick` (smoke test): 40 s curves; ours one LM iteration from the start, no intervals;
@@ -53,7 +53,7 @@ def synthetic(duration, config):
     import jax.numpy as jnp
     import numpy as np
 
-    from fitting import Curve, CurveSet
+    from jaxspread.inference import Curve, CurveSet
     from jaxspread import Params, get_model, make_simulator
 
     model = get_model("discrete")
@@ -96,9 +96,9 @@ def interval(values, delta, level=LEVEL):
 
 @contextlib.contextmanager
 def shared(problem, objective):
-    """`fit` on `objective` (compiled once for both sides): `fitting.fitter.prepare`, which builds
+    """`fit` on `objective` (compiled once for both sides): `jaxspread.inference.fitter.prepare`, which builds
     the fit's objective, returns it for this problem."""
-    from fitting import fitter
+    from jaxspread.inference import fitter
 
     original = fitter.prepare
     fitter.prepare = lambda p, *args, **kw: objective if p is problem else original(p, *args, **kw)
@@ -110,7 +110,7 @@ def shared(problem, objective):
 
 def ours(problem, objective, names, quick):
     """`fit` as a user calls it: (values, loss, {name: interval}, wall s, extra)."""
-    from fitting import LevenbergMarquardt, MultiStart, fit
+    from jaxspread.inference import LevenbergMarquardt, MultiStart, fit
 
     kw = {}
     if quick:  # a local fit of one iteration from the start, no profiles
@@ -159,7 +159,7 @@ def pypesto_side(problem, objective, onsets, names, profiled, starts, quick):
     import pypesto.optimize
     import pypesto.profile
 
-    from fitting.pypesto_problem import to_pypesto
+    from jaxspread.inference.pypesto_problem import to_pypesto
 
     t = time.perf_counter()
     pp = to_pypesto(problem, Logged(objective), spread=SPREAD[quick], onset_window=WINDOW, onsets=onsets)
@@ -222,8 +222,8 @@ def main():
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from fitting import ErrorModel, FitProblem
-    from fitting.pypesto_problem import default_objective
+    from jaxspread.inference import ErrorModel, FitProblem
+    from jaxspread.inference.pypesto_problem import default_objective
     from jaxspread import Config, Params
 
     starts = args.starts or (2 if args.quick else 5)

@@ -12,7 +12,7 @@ data can fix. With `--shifts K` the true curves and the fitted model are both th
 lateral site shifts (`FitProblem(shifts=K)`). `--scan` prints the cost along t0 (0.7–1.3× the
 truth) with s0, σ_prot,max and the onsets at the truth: how rough the cost is where t0 is
 informative; `--profile` the profile of t0 on every other point of that grid (s0, σ_prot,max
-and the onsets re-fitted at each t0, from the truth: `fitting.intervals.profile_path`), i.e. what the
+and the onsets re-fitted at each t0, from the truth: `jaxspread.inference.intervals.profile_path`), i.e. what the
 data say of t0 whatever the optimizer. `--fit` then runs the default Levenberg–Marquardt fit
 from 30 % off and prints the relative errors and the costs at the fit and at the truth. Printed as one JSON line per stage.
 `--quick` (smoke test): every stage on 8 + 4 elements, one density, frames to 30 s after contact,
@@ -27,10 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit
-from fitting.fitter import Objective
-from fitting.intervals import profile_path
-from fitting.solvers import LevenbergMarquardt
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit
+from jaxspread.inference.fitter import Objective
+from jaxspread.inference.intervals import profile_path
+from jaxspread.inference.solvers import LevenbergMarquardt
 from jaxspread import Config, Params, simulate
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}

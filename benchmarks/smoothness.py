@@ -93,11 +93,11 @@ def loss_scan(n_free, shifts, span, spacing, names, bond_width=None, quick=False
     import jax.numpy as jnp
     import numpy as np
 
-    from fitting.data import load_curves
-    from fitting.example import example_data_path
-    from fitting.fitter import prepare
-    from fitting.problem import FitProblem
-    from fitting.search import data_half_rise, MultiStart
+    from jaxspread.inference.data import load_curves
+    from jaxspread.inference.example import example_data_path
+    from jaxspread.inference.fitter import prepare
+    from jaxspread.inference.problem import FitProblem
+    from jaxspread.inference.search import data_half_rise, MultiStart
     from jaxspread import Params
 
     model = _model(bond_width)

@@ -2,6 +2,6 @@
 
 import sys
 
-from jaxspread_cli import main
+from jaxspread.app.main import main
 
 sys.exit(main())

@@ -1,7 +1,7 @@
 """The `simulate` and `params` commands of the `jaxspread` command line, and what commands share.
 
-The console script's dispatcher (`jaxspread_cli`) registers these next to `fitting.cli`'s `fit`
-and `demo`; this module never imports `fitting`.
+The console script's dispatcher (`jaxspread.app.main`) registers these next to `jaxspread.inference.cli`'s `fit`
+and `demo`; this module never imports `jaxspread.inference`.
 
 `jaxspread simulate --model M --out DIR [--set name=value ...] [--density RHO] [--shifts K]
 [--no-gif]` runs `jaxspread.simulate` once (K lateral shifts of the discrete rings,

@@ -36,7 +36,7 @@ def problem():
     The protrusive model with a fixed A_c,trans runs one pass, and forward mode compiles in
     about half the time of reverse mode: the gradient of ½‖r‖² is Jᵀr with the exact J.
     """
-    from fitting import Curve, CurveSet, ErrorModel, FitProblem, ForwardMode
+    from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, ForwardMode
 
     t = np.arange(0.0, 13.0, 2.0)
     curves = tuple(Curve(f"cell_{k}", rho, t + 2.0, 8.0 * (1.0 + k) * (1.0 - np.exp(-t / 6.0)) + 1.0)
@@ -89,7 +89,7 @@ def main():
         sys.exit(NO_COLLECTIVES)
     if not ok:
         sys.exit("a sum over the processes' devices came out wrong")
-    from fitting.fitter import prepare
+    from jaxspread.inference.fitter import prepare
 
     t0 = time.perf_counter()
     prob = problem()

@@ -36,7 +36,7 @@ class Linear:
 
     def result(self, problem, x=None):
         """The `FitResult` at x (default: the least-squares optimum), reported as converged."""
-        from fitting.fitter import _result
+        from jaxspread.inference.fitter import _result
 
         x = self.optimum() if x is None else np.asarray(x, float)
         r = self.M @ x - self.b

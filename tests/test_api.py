@@ -1,5 +1,6 @@
-"""Each module's `__all__` names what the module itself defines (issue 28: `fitting.fitter`
-listed four names of `fitting.intervals`, so `from fitting.fitter import *` failed)."""
+"""Each module's `__all__` names what the module itself defines (issue 28: `fitter`, now
+`jaxspread.inference.fitter`, listed four names of `intervals`, so `from … import *` failed).
+Every module of every subpackage is checked."""
 
 import importlib
 import inspect
@@ -7,11 +8,9 @@ import pkgutil
 
 import pytest
 
-import fitting
 import jaxspread
 
-MODULES = [f"{pkg.__name__}.{m.name}" for pkg in (jaxspread, fitting) for m in pkgutil.iter_modules(pkg.__path__)
-           if m.name != "__main__"]
+MODULES = [m.name for m in pkgutil.walk_packages(jaxspread.__path__, "jaxspread.") if not m.name.endswith("__main__")]
 
 
 @pytest.mark.parametrize("name", MODULES)

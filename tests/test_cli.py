@@ -8,7 +8,7 @@ import pytest
 
 from jaxspread import Params
 from jaxspread.cli import param_rows
-from jaxspread_cli import main
+from jaxspread.app.main import main
 
 
 def test_version(capsys):

@@ -16,10 +16,10 @@ import types
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, write_curves
-from fitting.cli import STATE_FILE, SUMMARY_KEYS, load_state
+from jaxspread.inference import Curve, CurveSet, write_curves
+from jaxspread.inference.cli import STATE_FILE, SUMMARY_KEYS, load_state
 from jaxspread import output
-from jaxspread_cli import build_parser, main
+from jaxspread.app.main import build_parser, main
 
 
 def interactive_sigint():
@@ -145,7 +145,7 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
 
 
 def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
-    from fitting.cli import build_problem, load_curves
+    from jaxspread.inference.cli import build_problem, load_curves
 
     args = build_parser().parse_args(_fit_argv(data, tmp_path, "--sigma-abs", "0.5", "--sigma-rel", "0.1"))
     problem = build_problem(args, load_curves(data))
@@ -196,9 +196,9 @@ class Seen(Exception):
 
 
 def test_seed_reaches_the_global_search_and_the_posterior(data, tmp_path, monkeypatch, capsys):
-    import fitting.cli as cli
-    import fitting.fitter
-    import fitting.posterior
+    import jaxspread.inference.cli as cli
+    import jaxspread.inference.fitter
+    import jaxspread.inference.posterior
 
     seen = {}
 
@@ -210,10 +210,10 @@ def test_seed_reaches_the_global_search_and_the_posterior(data, tmp_path, monkey
         seen["posterior"] = settings.seed
         raise Seen
 
-    monkeypatch.setattr(fitting.fitter, "fit", search_only)
+    monkeypatch.setattr(jaxspread.inference.fitter, "fit", search_only)
     with pytest.raises(Seen):
         cli.run_fit(build_parser().parse_args(_fit_argv(data, tmp_path, "--seed", "11")), None, None, tmp_path)
-    monkeypatch.setattr(fitting.posterior, "sample_posterior", sampler_only)
+    monkeypatch.setattr(jaxspread.inference.posterior, "sample_posterior", sampler_only)
     with pytest.raises(Seen):
         cli.run_posterior(build_parser().parse_args(_fit_argv(data, tmp_path, "--seed", "12")), None, None, tmp_path)
     assert seen == {"search": 11, "posterior": 12}

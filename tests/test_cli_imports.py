@@ -1,13 +1,15 @@
-"""What `jaxspread` imports: never the fitting layer above it, and matplotlib only to plot.
+"""What the simulator imports: never the inference layer or the application above it, and
+matplotlib only to plot.
 
-`fitting` is checked twice: importing `jaxspread` and every submodule (in a fresh interpreter)
-leaves it out of `sys.modules`, and no module of the package names it in an import statement,
-also inside a function. `jaxspread/__main__.py` is the exception: it runs the console script,
-whose dispatcher (`jaxspread_cli`) sits above both packages.
+The inference layer (`jaxspread.inference`) is checked twice: importing every module of the core
+(every module outside `jaxspread.inference` and `jaxspread.app`, in a fresh interpreter) leaves
+it and the application out of `sys.modules`, and no core module names either in an import
+statement, also inside a function (tests/test_layering.py checks every layer that way).
+`jaxspread/__main__.py` is the exception: it runs the console script (`jaxspread.app.main`).
 
-matplotlib: importing every module leaves it out too (no module imports it at module level),
-and so do `params` and `simulate --help` of `jaxspread.cli` (registered on a parser of their own,
-without `fitting.cli`'s commands), each in a fresh interpreter.
+matplotlib: importing every module, the inference layer and the application included, leaves it
+out too (no module imports it at module level), and so do `params` and `simulate --help` of `jaxspread.cli` (registered on a
+parser of their own, without the `fit` and `demo` commands), each in a fresh interpreter.
 """
 
 import ast
@@ -20,12 +22,30 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "jaxspread"
 
 SCRIPT = """
+import importlib, os, pkgutil, sys
+import jaxspread
+def walk(path, prefix):  # the modules below path, without importing the skipped packages
+    for m in pkgutil.iter_modules(path):
+        name = prefix + m.name
+        if m.name == "__main__" or name in ("jaxspread.inference", "jaxspread.app"):
+            continue
+        yield name
+        if m.ispkg:
+            yield from walk([os.path.join(path[0], m.name)], name + ".")
+names = list(walk(jaxspread.__path__, "jaxspread."))
+for name in names:
+    importlib.import_module(name)
+print(len(names), sorted(m for m in sys.modules if m.split(".")[0] in ("fitting", "matplotlib")
+                         or m.startswith(("jaxspread.inference", "jaxspread.app"))))
+"""
+
+SCRIPT_ALL = """
 import importlib, pkgutil, sys
 import jaxspread
-names = [m.name for m in pkgutil.iter_modules(jaxspread.__path__) if m.name != "__main__"]
+names = [m.name for m in pkgutil.walk_packages(jaxspread.__path__, "jaxspread.") if not m.name.endswith("__main__")]
 for name in names:
-    importlib.import_module("jaxspread." + name)
-print(len(names), sorted(m for m in sys.modules if m.split(".")[0] in ("fitting", "matplotlib")))
+    importlib.import_module(name)
+print(len(names), sorted(m for m in sys.modules if m.split(".")[0] == "matplotlib"))
 """
 
 COMMAND = """
@@ -54,10 +74,16 @@ def _python(script, *argv):
     return proc.stdout.strip().splitlines()[-1].split(" ", 1)
 
 
-def test_importing_every_module_leaves_fitting_and_matplotlib_out():
+def test_importing_every_core_module_leaves_inference_app_and_matplotlib_out():
     count, loaded = _python(SCRIPT)
     assert int(count) >= 15  # the walk found the package's modules
     assert loaded == "[]", f"importing jaxspread loaded {loaded}"
+
+
+def test_importing_every_module_leaves_matplotlib_out():
+    count, loaded = _python(SCRIPT_ALL)
+    assert int(count) >= 30  # the walk found the inference layer's and the application's modules too
+    assert loaded == "[]", f"importing every module loaded {loaded}"
 
 
 @pytest.mark.parametrize("argv", [["params"], ["simulate", "--help"]])
@@ -75,7 +101,15 @@ def _imported_modules(path):
             yield node.module
 
 
-def test_no_module_imports_fitting():
-    offenders = [f"{path.name}: {name}" for path in sorted(PACKAGE.glob("*.py")) if path.name != "__main__.py"
-                 for name in _imported_modules(path) if name.split(".")[0] in ("fitting", "jaxspread_cli")]
+def _core_modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE).parts
+        if parts[0] not in ("inference", "app", "__main__.py"):
+            yield path
+
+
+def test_no_core_module_imports_inference_or_app():
+    offenders = [f"{path.relative_to(PACKAGE)}: {name}" for path in _core_modules()
+                 for name in _imported_modules(path)
+                 if name.split(".")[0] == "fitting" or name.startswith(("jaxspread.inference", "jaxspread.app"))]
     assert not offenders, offenders

@@ -25,7 +25,7 @@ from PIL import Image
 
 from jaxspread import Status, plotting
 from jaxspread.cli import CompileClock, failure, union_length
-from jaxspread_cli import main
+from jaxspread.app.main import main
 
 TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]
 BASE_COLUMNS = ["time_s", "contact_area_um2", "cell_area_um2", "tension_mN_per_m", "protrusion_Pa",

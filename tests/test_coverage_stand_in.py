@@ -1,5 +1,5 @@
 """The calibration of the profile intervals over replicates of the closed-form stand-in
-`fitting.example.ClosedForm` (the loop of `benchmarks/coverage.py --stand-in`, at a few
+`jaxspread.inference.example.ClosedForm` (the loop of `benchmarks/coverage.py --stand-in`, at a few
 replicates; the measured coverage is in docs/fitting.md, "Checked end to end on a closed-form
 stand-in").
 
@@ -17,10 +17,10 @@ import math
 import numpy as np
 import pytest
 
-import fitting.problem as problem_module
-from fitting import ErrorModel, FitProblem, MultiStart, Profiles, fit
-from fitting.data import Curve, CurveSet
-from fitting.example import ClosedForm, closed_form_area, noisy_curves
+import jaxspread.inference.problem as problem_module
+from jaxspread.inference import ErrorModel, FitProblem, MultiStart, Profiles, fit
+from jaxspread.inference.data import Curve, CurveSet
+from jaxspread.inference.example import ClosedForm, closed_form_area, noisy_curves
 from jaxspread import Params
 
 TRUTH = {"s0": 0.7, "sigma_prot_max": 3200.0}

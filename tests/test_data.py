@@ -1,17 +1,10 @@
-"""Loading, validating and writing contact-area CSVs (fitting/data.py)."""
+"""Loading, validating and writing contact-area CSVs (jaxspread/inference/data.py)."""
 
 import numpy as np
 import pytest
 
-from fitting.data import (
-    MAX_PLAUSIBLE_AREA_UM2,
-    Curve,
-    CurveSet,
-    DataError,
-    Skipped,
-    load_curves,
-    write_curves,
-)
+from jaxspread.inference.data import (MAX_PLAUSIBLE_AREA_UM2, Curve, CurveSet, DataError, Skipped, load_curves,
+                                      write_curves)
 
 HEADER = "cell_id,ligand_density_per_um2,time_s,contact_area_um2\n"
 

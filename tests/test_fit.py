@@ -1,4 +1,4 @@
-"""Parameter recovery by `fitting.fit`, and the `jaxspread fit` command line.
+"""Parameter recovery by `jaxspread.inference.fit`, and the `jaxspread fit` command line.
 
 Data are simulated with the discrete model at known (s0, t0, σ_prot,max) at two ligand densities,
 sampled every 2 s with 3 % multiplicative noise and arbitrary time origins. From a start 40 % off
@@ -23,9 +23,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit, write_curves
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit, write_curves
 from jaxspread import Config, Params, get_model, make_simulator
-from jaxspread_cli import main
+from jaxspread.app.main import main
 
 TRUTH = {"s0": 0.7, "t0": 50.0, "sigma_prot_max": 3200.0}
 START = {"s0": 0.7 * 1.4, "t0": 50.0 * 0.6, "sigma_prot_max": 3200.0 * 1.4}

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, LevenbergMarquardt, OptaxSolver
-from fitting.problem import hermite_interpolate
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, LevenbergMarquardt, OptaxSolver
+from jaxspread.inference.problem import hermite_interpolate
 from jaxspread import Params
 from linear_stand_in import Linear
 
@@ -160,7 +160,7 @@ def test_levenberg_marquardt_resumes_exactly():
 
 def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(capsys):
     """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h."""
-    from fitting.fitter import Objective
+    from jaxspread.inference.fitter import Objective
 
     problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
     objective = Objective(problem, [0.0] * problem.n_curves, 100)
@@ -195,7 +195,7 @@ def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(cap
 
 def test_profile_path_is_the_minimum_over_the_other_unknowns():
     """Profile of ln T in the exponential rise: each point is a 1-parameter least-squares fit."""
-    from fitting.intervals import Pinned, crossing, profile_path
+    from jaxspread.inference.intervals import Pinned, crossing, profile_path
 
     problem = Rise()
     best, _ = LevenbergMarquardt().run(problem, np.log([2.0, 5.0]), progress=False)
@@ -228,7 +228,7 @@ def test_located_profile_ends_match_a_dense_profile_of_a_nonlinear_problem(index
     a dense profile (61 re-fits over ±3 SE) of a noisy exponential rise of 12 points, whose
     profiles are not parabolas (ends 0.1–0.5 SE from the Gauss–Newton ±1.96 SE): the same ends
     to 2 % of a standard error, from at most 3 re-fits per end."""
-    from fitting.intervals import crossing, locate_end, profile_path
+    from jaxspread.inference.intervals import crossing, locate_end, profile_path
 
     problem = Rise(noise=1.0, n=12)
     solver = LevenbergMarquardt(chi2_tol=1e-10)
@@ -254,7 +254,7 @@ Z95 = np.sqrt(3.84)  # Δχ² = 3.84 on an exact parabola
 def test_profile_intervals_of_a_linear_problem_are_the_gauss_newton_ones():
     """The adaptive profiles on exact parabolas: ±1.96 standard errors, for a parameter and for a
     combination aᵀu (its variance aᵀΣa); each point is the conditional least-squares optimum."""
-    from fitting.intervals import Profiles
+    from jaxspread.inference.intervals import Profiles
 
     problem = FitProblem(_curves(), "discrete", ("s0", "sigma_prot_max"))
     linear = Linear(problem)
@@ -286,7 +286,7 @@ def test_profile_intervals_of_a_linear_problem_are_the_gauss_newton_ones():
 
 
 def test_profile_ends_open_at_the_search_box_and_where_the_simulation_fails():
-    from fitting.intervals import Profiles
+    from jaxspread.inference.intervals import Profiles
 
     problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
     linear = Linear(problem)
@@ -305,7 +305,7 @@ def test_profile_ends_open_at_the_search_box_and_where_the_simulation_fails():
     prof = Profiles().profile(problem, result, linear, (np.full(2, -50.0), np.full(2, 50.0)), "t0")
     assert prof.open == (False, True) and np.log(prof.interval[1]) <= x1 + 1.2 * se_u
     with pytest.raises(ValueError, match="not a fitted parameter"):
-        from fitting import profile_likelihood
+        from jaxspread.inference import profile_likelihood
 
         profile_likelihood(problem, result, "sigma_prot_max")
 

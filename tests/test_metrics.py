@@ -1,21 +1,13 @@
-"""Sigmoid fits, per-density statistics, alignment and the summary plot (fitting/metrics.py)."""
+"""Sigmoid fits, per-density statistics, alignment and the summary plot (jaxspread/inference/metrics.py)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from fitting.data import Curve, CurveSet
-from fitting.metrics import (
-    SigmoidFit,
-    aligned_curves,
-    aligned_mean_curves,
-    fit_sigmoids,
-    format_table,
-    mean_sd_sem,
-    plot_summary,
-    summarize,
-)
+from jaxspread.inference.data import Curve, CurveSet
+from jaxspread.inference.metrics import (SigmoidFit, aligned_curves, aligned_mean_curves, fit_sigmoids,
+                                         format_table, mean_sd_sem, plot_summary, summarize)
 
 NOISE_UM2 = 4.0  # Gaussian noise on the synthetic areas, µm²: a few % of a ~250 µm² plateau
 

@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, DataError, ErrorModel, FitProblem, load_curves, write_curves
-import fitting.problem as problem_module
+from jaxspread.inference import Curve, CurveSet, DataError, ErrorModel, FitProblem, load_curves, write_curves
+import jaxspread.inference.problem as problem_module
 from jaxspread import Config, Params, simulate
 
 HEADER = "cell_id,ligand_density_per_um2,time_s,contact_area_um2,cell_area_um2,cell_height_um,note\n"

@@ -34,7 +34,7 @@ def test_write_json_is_atomic_and_readable_by_the_group(tmp_path, umask_022):
 
 
 def test_fit_result_save_goes_through_the_same_writer(tmp_path, umask_022, monkeypatch):
-    from fitting.fitter import FitResult
+    from jaxspread.inference.fitter import FitResult
 
     monkeypatch.setattr(FitResult, "to_json", lambda self: {"loss": float("nan"), "aic": np.inf})
     FitResult.__new__(FitResult).save(tmp_path / "fit.json")

@@ -1,14 +1,14 @@
 """Random effects: the Laplace objective against the exact marginal likelihood of a linear mixed
 model, and a population recovered by `fit_population` with a closed-form stand-in simulator
-(`fitting.example.ClosedForm`; its interval coverage is measured in benchmarks/population_coverage.py)."""
+(`jaxspread.inference.example.ClosedForm`; its interval coverage is measured in benchmarks/population_coverage.py)."""
 
 import numpy as np
 import pytest
 
-import fitting.problem as problem_module
-from fitting import FitProblem, MultiStart, RandomEffects, fit, fit_population, plot_population
-from fitting.example import ClosedForm, closed_form_population
-from fitting.population import Laplace
+import jaxspread.inference.problem as problem_module
+from jaxspread.inference import FitProblem, MultiStart, RandomEffects, fit, fit_population, plot_population
+from jaxspread.inference.example import ClosedForm, closed_form_population
+from jaxspread.inference.population import Laplace
 
 
 def test_laplace_objective_is_the_exact_marginal_likelihood_of_a_linear_mixed_model():
@@ -66,7 +66,7 @@ def test_population_median_spread_and_cells_are_recovered(monkeypatch, tmp_path)
 
 
 def test_random_effects_must_be_free_parameters(tmp_path, capsys):
-    from jaxspread_cli import main
+    from jaxspread.app.main import main
 
     data = tmp_path / "d.csv"
     data.write_text("cell_id,ligand_density_per_um2,time_s,contact_area_um2\na,300,0,0\na,300,2,5\n")

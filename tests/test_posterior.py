@@ -1,4 +1,4 @@
-"""The NUTS posterior (`fitting.posterior`): a known Gaussian, a truncation by failed runs, a smoke run.
+"""The NUTS posterior (`jaxspread.inference.posterior`): a known Gaussian, a truncation by failed runs, a smoke run.
 
 A `FitProblem` whose simulator is replaced by contact areas linear in the parameters and in
 time has residuals exactly linear in the unknowns (the Hermite interpolant reproduces a linear
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy.stats import truncnorm
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, FitResult, Posterior, sample_posterior
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, FitResult, Posterior, sample_posterior
 from jaxspread import Config, Params
 
 pytest.importorskip("blackjax")

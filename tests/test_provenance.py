@@ -34,7 +34,7 @@ def test_no_data_no_data_entry():
 
 
 def test_posterior_summary_json_takes_the_provenance_and_writes_null_for_nan(tmp_path, monkeypatch):
-    import fitting.posterior as posterior
+    import jaxspread.inference.posterior as posterior
 
     class InferenceData:
         def to_netcdf(self, path):

@@ -1,4 +1,4 @@
-"""The pyPESTO adapter (`fitting.pypesto_problem`) on a fake objective, no simulation.
+"""The pyPESTO adapter (`jaxspread.inference.pypesto_problem`) on a fake objective, no simulation.
 
 pyPESTO is an optional extra (`.[pypesto]`), not in `.[test]`: the bounds, names, scales and the
 cached evaluator are pyPESTO-free and always tested; the tests that wrap them in a
@@ -15,8 +15,8 @@ import sys
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, FitProblem
-from fitting.pypesto_problem import CachedEvaluator, packed_bounds, to_pypesto, x_names, x_scales
+from jaxspread.inference import Curve, CurveSet, FitProblem
+from jaxspread.inference.pypesto_problem import CachedEvaluator, packed_bounds, to_pypesto, x_names, x_scales
 from jaxspread import Params
 
 ONSETS = np.array([5.0, -3.0])

@@ -3,7 +3,7 @@ confident result that was wrong, and each test failed on the code before its fix
 
 Stand-ins keep them fast: objectives with analytic residuals (r = Mx − b: every profile an
 exact parabola, whose interval is x̂ ± 1.96 SE from least squares), solver stubs that stop
-early, the closed-form simulator `fitting.example.ClosedForm`, and NUTS on a problem linear in
+early, the closed-form simulator `jaxspread.inference.example.ClosedForm`, and NUTS on a problem linear in
 its unknowns.
 """
 
@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from scipy.optimize import OptimizeResult, least_squares
 
-import fitting.problem as problem_module
-from fitting import Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
-from fitting.cli import exit_status, format_result
-from fitting.fitter import Objective, _result, load_result
-from fitting.intervals import Profiles
-from fitting.solvers import predicted_chi2
+import jaxspread.inference.problem as problem_module
+from jaxspread.inference import Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
+from jaxspread.inference.cli import exit_status, format_result
+from jaxspread.inference.fitter import Objective, _result, load_result
+from jaxspread.inference.intervals import Profiles
+from jaxspread.inference.solvers import predicted_chi2
 from jaxspread import Params
 from linear_stand_in import Linear
 
@@ -128,8 +128,8 @@ class StopsEarlyOnce:
 
 
 def test_a_lower_profile_point_restarts_the_fit_and_values_lie_in_their_intervals(monkeypatch):
-    from fitting.example import ClosedForm, closed_form_population
-    from fitting.fitter import prepare
+    from jaxspread.inference.example import ClosedForm, closed_form_population
+    from jaxspread.inference.fitter import prepare
 
     monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
     curves, _ = closed_form_population(seed=0, spread=0.0, cells=1, densities=(300.0, 3000.0))
@@ -255,7 +255,7 @@ def test_population_profile_is_relative_to_its_minimum_not_clipped():
     """An objective whose minimum (at 1) is not the centre (0): Δ = f − f(centre) < 0 near the
     minimum was clipped at 0, which widened the interval; relative to the minimum it is
     (v − 1)² ≤ 3.84: [1 − 1.96, 1 + 1.96], and the lower value is reported."""
-    from fitting.population import _profile_interval
+    from jaxspread.inference.population import _profile_interval
 
     lo, hi, open_lo, open_hi, lowest = _profile_interval(lambda v: (v - 1.0) ** 2, 0.0, 1.0)
     assert (lo, hi) == pytest.approx((1.0 - 1.96, 1.0 + 1.96), abs=0.01)
@@ -263,7 +263,7 @@ def test_population_profile_is_relative_to_its_minimum_not_clipped():
 
 
 def _population_problem(monkeypatch):
-    from fitting.example import ClosedForm, closed_form_population
+    from jaxspread.inference.example import ClosedForm, closed_form_population
 
     monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
     curves, _ = closed_form_population(seed=0, cells=2, densities=(300.0, 3000.0))
@@ -272,8 +272,8 @@ def _population_problem(monkeypatch):
 
 
 def test_a_failed_omega_step_is_not_converged(monkeypatch):
-    import fitting.population as population
-    from fitting import RandomEffects, fit_population
+    import jaxspread.inference.population as population
+    from jaxspread.inference import RandomEffects, fit_population
 
     problem = _population_problem(monkeypatch)
     pooled = fit(problem, search=MultiStart(starts=1, polish=1), intervals=None, progress=False)
@@ -312,8 +312,8 @@ def _argv(data, out, *extra):
 
 
 def test_a_stalled_population_fit_sets_the_exit_status(cli_data, tmp_path, monkeypatch, capsys):
-    import fitting.cli as cli
-    from jaxspread_cli import main
+    import jaxspread.inference.cli as cli
+    from jaxspread.app.main import main
 
     monkeypatch.setattr(cli, "run_fit", lambda args, problem, state, out: _fake_fit_result(problem))
     stalled = type("P", (), {"outcome": "stalled", "converged": False, "message": "stalled: (stub)"})()
@@ -328,7 +328,7 @@ def test_a_stalled_population_fit_sets_the_exit_status(cli_data, tmp_path, monke
 # --- 8. the posterior's diagnostics and step budget -----------------------------------------------
 
 def _posterior(summary, divergences=0, failures=None):
-    from fitting.posterior import PosteriorResult
+    from jaxspread.inference.posterior import PosteriorResult
 
     return PosteriorResult(names=("s0",), cells=("cell_1",), x=np.zeros((2, 4, 2)), inference_data=None,
                            summary=summary, step_size=0.1, inverse_mass_matrix=np.eye(2), divergences=divergences,
@@ -337,8 +337,8 @@ def _posterior(summary, divergences=0, failures=None):
 
 
 def test_posterior_diagnostics_set_the_exit_status(cli_data, tmp_path, monkeypatch, capsys):
-    import fitting.cli as cli
-    from jaxspread_cli import main
+    import jaxspread.inference.cli as cli
+    from jaxspread.app.main import main
 
     good = {"s0": {"r_hat": 1.001, "ess_bulk": 900.0}, "onset[cell_1]": {"r_hat": 1.0, "ess_bulk": 800.0}}
     assert _posterior(good).checks == {}
@@ -359,7 +359,7 @@ def test_posterior_raises_the_step_budget_instead_of_truncating():
     the draws cross x̂0 and the marginal mean is x̂0 (N(x̂0, Σ00), not truncated)."""
     import jax.numpy as jnp
 
-    from fitting import Posterior, sample_posterior
+    from jaxspread.inference import Posterior, sample_posterior
 
     from test_posterior import LinearProblem, _fit_result, _gaussian, _linear_problem
 
@@ -440,7 +440,7 @@ class RoughClosedForm:
     def __init__(self, params, t):
         import jax.numpy as jnp
 
-        from fitting.example import ClosedForm
+        from jaxspread.inference.example import ClosedForm
 
         base = ClosedForm(params, t)
         u = params.s0 / 1e-3
@@ -449,7 +449,7 @@ class RoughClosedForm:
 
 
 def _closed_form_problem(monkeypatch, simulator):
-    from fitting.example import closed_form_population
+    from jaxspread.inference.example import closed_form_population
 
     monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: simulator)
     curves, _ = closed_form_population(seed=0, spread=0.0, cells=1, densities=(300.0, 3000.0))
@@ -458,8 +458,8 @@ def _closed_form_problem(monkeypatch, simulator):
 
 
 def test_roughness_is_rounding_on_a_quadratic_loss_and_large_on_a_staircase(monkeypatch):
-    from fitting import Roughness
-    from fitting.fitter import prepare
+    from jaxspread.inference import Roughness
+    from jaxspread.inference.fitter import prepare
 
     problem = _problem()
     linear = Linear(problem)
@@ -502,7 +502,7 @@ class Stays:
 
 @pytest.mark.parametrize("simulator", ["smooth", "rough"])
 def test_a_lower_point_within_the_roughness_is_reported_not_restarted_from(monkeypatch, simulator):
-    from fitting.example import ClosedForm
+    from jaxspread.inference.example import ClosedForm
 
     problem = _closed_form_problem(monkeypatch, ClosedForm if simulator == "smooth" else RoughClosedForm)
     stub = ProfileMeetsLower(gain=0.5)  # lower by 0.5 in χ²: above the 0.1 of a smooth loss

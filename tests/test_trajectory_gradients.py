@@ -3,7 +3,7 @@
 A fixed time step (Courant and contact-advance limits far above it) keeps the time grid identical
 between the perturbed runs, so finite differences see only the parameters' effect.
 
-The fast suite checks forward mode (what the fits use: `fitting.problem` takes `jax.jacfwd`) on a
+The fast suite checks forward mode (what the fits use: `jaxspread.inference.problem` takes `jax.jacfwd`) on a
 short protrusive trajectory at 8 + 4 elements. Reverse and forward mode for every model at 24 + 12
 elements are long validation runs (`slow`): each compiles the simulator, its `jax.grad` and its
 `jax.jacfwd`, minutes on 2 cores.

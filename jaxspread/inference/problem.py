@@ -17,7 +17,7 @@ and the onsets. Residuals are weighted, (A_model − A_obs)/σ_obs with σ_obs²
 sigma_um2), followed by one residual per prior, (u − u_prior)/sd (a log-normal prior on θ).
 
 Further observables of the same frames (the cell's surface area A_cell and its height, optional
-CSV columns, `fitting.data.OBSERVABLE_COLUMNS`) enter the same way, each with its own
+CSV columns, `jaxspread.inference.data.OBSERVABLE_COLUMNS`) enter the same way, each with its own
 `ErrorModel`, whenever the data have them (`FitProblem.observables`).
 """
 
@@ -153,7 +153,7 @@ class FitProblem:
     """Curves, model and what is free.
 
     **Fields:**
-    - `curves`: the data (`fitting.load_curves`).
+    - `curves`: the data (`jaxspread.inference.load_curves`).
     - `model`: a model name (`jaxspread.MODELS`) or a `jaxspread.Model`.
     - `free`: names of the fitted `Params` fields (any field except `rho_l` and `site_shift`).
     - `start`: starting values of the free parameters and values of the fixed ones

@@ -1,4 +1,4 @@
-"""`jaxspread fit` and `jaxspread demo` (registered by the console script, `jaxspread_cli`).
+"""`jaxspread fit` and `jaxspread demo` (registered by the console script, `jaxspread.app.main`).
 
 - `jaxspread fit DATA.csv --model M --free a,b,c --out DIR [--set name=value ...]` fits the
   model to the curves (a global search of `--starts` starts, the best `--polish` refined, then
@@ -261,7 +261,7 @@ def fit_files(result):
     return ["fit.json", "fit.png", "waterfall.png"] + (["profiles.png"] if result.profiles else [])
 
 
-# How a table marks an interval end that is not closed (`fitting.intervals.END_REASONS`).
+# How a table marks an interval end that is not closed (`jaxspread.inference.intervals.END_REASONS`).
 END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)"}
 
 
@@ -388,7 +388,7 @@ def run_population(args, problem, result, out):
 
 
 def run_posterior(args, problem, result, out):
-    """NUTS around the fit's optimum (`fitting.sample_posterior`); writes DIR/posterior/."""
+    """NUTS around the fit's optimum (`jaxspread.inference.sample_posterior`); writes DIR/posterior/."""
     from .posterior import Posterior, sample_posterior
 
     settings = Posterior(chains=args.chains, warmup=args.posterior_samples, samples=args.posterior_samples,

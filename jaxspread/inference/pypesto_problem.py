@@ -2,10 +2,10 @@
 
     pip install -e '.[pypesto]'
 
-    from fitting.pypesto_problem import to_pypesto
+    from jaxspread.inference.pypesto_problem import to_pypesto
     import pypesto.optimize, pypesto.profile
 
-    pproblem = to_pypesto(problem)                      # problem: a fitting.FitProblem
+    pproblem = to_pypesto(problem)                      # problem: a jaxspread.inference.FitProblem
     result = pypesto.optimize.minimize(pproblem, pypesto.optimize.ScipyOptimizer(method="ls_trf"),
                                        n_starts=5)
     result = pypesto.profile.parameter_profile(pproblem, result, pypesto.optimize.ScipyOptimizer(
@@ -26,7 +26,7 @@ sample starts and to step profiles): ln(start/spread) … ln(start·spread) for 
 parameter; for a bounded one, its `FitProblem.bounds` pulled in by 10⁻³ of the range (the logistic
 coordinate of lo and hi is ∓∞); each onset within ± `onset_window` s of its starting value.
 
-The objective is the fit's own (`fitting.fitter.Objective`): cost f = ½‖r‖² (r: the weighted
+The objective is the fit's own (`jaxspread.inference.fitter.Objective`): cost f = ½‖r‖² (r: the weighted
 residuals, priors included), gradient Jᵀr, Hessian approximated by Gauss–Newton JᵀJ, residuals r
 and sensitivities J (finite differences of the simulated curves by default, `FitProblem.jacobian`).
 A request for f or r alone runs one simulation; one that needs a derivative runs the Jacobian's
@@ -34,7 +34,7 @@ batch, which also gives r; the last point's (x, r, J) are cached, so every quant
 costs one simulation. Simulations that fail give NaN residuals and f = inf.
 
 pyPESTO's f is its negative log-likelihood up to a constant only if the residual scale s² = 1,
-i.e. when the `ErrorModel` is the right size; `fitting.profile_likelihood` instead scales Δχ² by
+i.e. when the `ErrorModel` is the right size; `jaxspread.inference.profile_likelihood` instead scales Δχ² by
 the estimated s² = Σr²/(n − p). Compare intervals with that in mind (benchmarks/pypesto_compare.py
 reads both off with the same s²). The objective shares compiled simulators between copies
 (pyPESTO deep-copies problems), and cannot be pickled: use pyPESTO's default single-core engine.
@@ -147,7 +147,7 @@ class CachedEvaluator:
 
 
 def default_objective(problem):
-    """(objective, onsets): the objective `fitting.fit` builds (`fitting.fitter.prepare`, with the
+    """(objective, onsets): the objective `jaxspread.inference.fit` builds (`jaxspread.inference.fitter.prepare`, with the
     global search's step budget), and the onsets its search gives the problem's start (one batch
     of runs at the starting values: about a minute to compile)."""
     from .fitter import prepare
@@ -160,12 +160,12 @@ def default_objective(problem):
 
 
 def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=None):
-    """A `pypesto.Problem` for a `fitting.FitProblem` (see the module docstring).
+    """A `pypesto.Problem` for a `jaxspread.inference.FitProblem` (see the module docstring).
 
     **Arguments:**
     - `problem`: the `FitProblem`.
     - `objective`: an object with `.residuals(x)` and `.residuals_and_jacobian(x)` (numpy) over
-      the packed x, by default `fitting.fitter.Objective` at the fit's automatic start.
+      the packed x, by default `jaxspread.inference.fitter.Objective` at the fit's automatic start.
     - `spread`: unbounded physical parameters range over start/spread … start·spread.
     - `onset_window`: each onset ranges over its starting value ± this (s).
     - `onsets`: starting onsets (s), which centre their bounds and make the initial guess
@@ -178,7 +178,7 @@ def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=No
     try:
         import pypesto
     except ImportError as e:
-        raise ImportError("fitting.pypesto_problem needs pyPESTO: pip install -e '.[pypesto]'") from e
+        raise ImportError("jaxspread.inference.pypesto_problem needs pyPESTO: pip install -e '.[pypesto]'") from e
 
     if objective is None:
         objective, auto = default_objective(problem)

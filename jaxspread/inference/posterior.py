@@ -304,7 +304,7 @@ def _start(problem, objective, result, posterior, progress):
     search = MultiStart(starts=1)
     screening = search.screen(objective, search.design(problem), data_half_rise(problem), progress)
     if not np.isfinite(screening.loss[0]):
-        raise RuntimeError("the problem's start does not simulate; fit it first (fitting.fit) and pass the result")
+        raise RuntimeError("the problem's start does not simulate; fit it first (jaxspread.inference.fit) and pass the result")
     return screening.x[0], None
 
 
@@ -366,7 +366,7 @@ def sample_posterior(problem: FitProblem, result=None, posterior: Posterior = Po
     - `posterior`: the `Posterior` settings.
     - `progress`: print a line per chunk of iterations.
     - `max_steps`: the simulator's scan length (default: the result's, or 1.5 × the default
-      budget as in `fitting.fit`). A run that exhausts it is a rejected proposal (a divergence,
+      budget as in `jaxspread.inference.fit`). A run that exhausts it is a rejected proposal (a divergence,
       counted in `failures` as MAX_STEPS), which truncates the posterior there: the budget is
       then doubled and the sampling redone, at most `Posterior.budget_doublings` times; a
       budget still exhausted after them is a failed check (`PosteriorResult.checks`).

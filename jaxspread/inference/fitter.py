@@ -1,7 +1,7 @@
 """`fit(problem)`: the model fitted to RICM curves: global search, local polish, intervals.
 
 Steps:
-1. global search (`fitting.search.MultiStart`): starts over a box in log space, each simulated
+1. global search (`jaxspread.inference.search.MultiStart`): starts over a box in log space, each simulated
    (in batches) and given its best onsets; the step budget is `Config.budget` of the grid's end,
    doubled (and recompiled) whenever a run exhausts it (under `vmap` every member pays every step);
 2. the best few starts polished by a local solver strategy (`LevenbergMarquardt` by default,
@@ -12,16 +12,16 @@ Steps:
    mapped to interface units; the onsets are marginalised. Not reported (None, with the
    reason) where J is not finite or JᵀJ is ill-conditioned (`covariance_check`); the
    eigen-spectrum of JᵀJ names the poorly determined directions (`identifiability`);
-4. 95 % profile-likelihood intervals (`fitting.intervals.Profiles`), the default intervals,
+4. 95 % profile-likelihood intervals (`jaxspread.inference.intervals.Profiles`), the default intervals,
    with the standard errors flagged where they disagree. Where a profile finds a lower loss,
    the local solver goes on from there and the intervals are redone (`fit`'s `restarts`), so
    a reported value lies inside its own interval. Before the intervals, how rough the loss is
-   at the optimum (`fitting.roughness.Roughness`): on a loss rougher than the intervals'
+   at the optimum (`jaxspread.inference.roughness.Roughness`): on a loss rougher than the intervals'
    resolution a profile's lower point within that roughness is reported, not restarted from.
 
 A result that fails one of these checks lists it in `FitResult.checks`.
 
-`fitting.intervals` (profiles) and `fitting.search` (the global search) build on `Objective`.
+`jaxspread.inference.intervals` (profiles) and `jaxspread.inference.search` (the global search) build on `Objective`.
 """
 
 from __future__ import annotations
@@ -266,7 +266,7 @@ class FitResult:
     - `starts`: every start of the global search, [{"values", "loss"}] in the order of the
       design (`loss`: after its onsets were fitted, before polishing); `optima`: the polished
       starts, [{"start", "values", "loss", "outcome", "iterations"}] sorted by loss.
-    - `intervals`: {name: (lo, hi)} 95 % profile-likelihood intervals (`fitting.intervals`),
+    - `intervals`: {name: (lo, hi)} 95 % profile-likelihood intervals (`jaxspread.inference.intervals`),
       with `intervals_open`: {name: (lo open, hi open)} where the profile does not rise by
       3.84 within the search box; `combinations`: the same for identifiable combinations
       ({"s0*sigma_prot_max": {"value", "interval", "open", "unit"}}); `profiles`: {name:
@@ -281,7 +281,7 @@ class FitResult:
       units, onsets marginalised) at the optimum: {"eigenvalues", "condition",
       "poorly_determined": [{"direction": {name: weight}, "eigenvalue", "se"}]} (`identifiability`).
     - `roughness`: {free parameter: rms deviation of χ² from a parabola at the optimum}
-      (`fitting.roughness.Roughness`; in fit.json as `loss_roughness`).
+      (`jaxspread.inference.roughness.Roughness`; in fit.json as `loss_roughness`).
     - `checks`: {check: message} of every check the result failed ("std_errors", "intervals",
       "optimum", "loss_roughness"); empty when it passed them all. The CLI's exit status is 4 when a converged
       fit fails one.
@@ -446,7 +446,7 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     - `progress`: print the stages and iterations.
     - `max_steps`: override the automatic step budget.
     - `restarts`: where a profile finds a loss lower than the fit's by more than 0.1 in χ²
-      (`fitting.intervals.RESTART_CHI2`), the local solver goes on from that point with every
+      (`jaxspread.inference.intervals.RESTART_CHI2`), the local solver goes on from that point with every
       unknown free and the intervals are redone, at most this often (`FitResult.restarts`);
       a lower point still found after the last is a failed check (`FitResult.checks`).
     - `roughness`: `Roughness()` (default) measures how rough the loss is at the optimum,

@@ -1,7 +1,7 @@
 """How rough the loss is at the optimum, on the scale at which the solver and the intervals work.
 
 A fit's "converged" (the Gauss–Newton model predicts no χ² decrease above 0.1) and its 95 %
-profile intervals (where χ² has risen by 3.84·s², s² = χ²/(n − p): `fitting.intervals`) presume
+profile intervals (where χ² has risen by 3.84·s², s² = χ²/(n − p): `jaxspread.inference.intervals`) presume
 a loss that is smooth on scales finer than the parameters' uncertainty. The discrete model's
 loss is not: whether one more ring bonds before the protrusion decays (Eq 13) is a threshold,
 and one ring more or less moves a plateau by 2πR_c·ρ^(−1/2) on every frame after it

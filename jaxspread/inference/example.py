@@ -1,7 +1,7 @@
 """The bundled example data set: synthetic RICM-like contact-area curves, and how it was made.
 
-`example_data_path()` is the CSV shipped with the package (`fitting/example_data.csv`);
-`python -m fitting.example` regenerates it exactly (fixed seed). It is synthetic: no microscope
+`example_data_path()` is the CSV shipped with the package (`jaxspread/inference/example_data.csv`);
+`python -m jaxspread.inference.example` regenerates it exactly (fixed seed). It is synthetic: no microscope
 was involved. Recipe (all in `make_example`):
 
 - model: the discrete protrusive zipper (`jaxspread.get_model("discrete")`) at 24 + 12 elements
@@ -101,12 +101,12 @@ def true_series(params, densities, config, t_end, model="discrete",
 
 def noisy_curves(t, areas, errors, seed, duration, onsets=(15.0, 40.0), observed=None, observed_errors=None):
     """RICM-like curves of `true_areas`: frames every 2 s from 6 s before contact for `duration`
-    s, noise of the `fitting.ErrorModel` `errors`, onsets uniform in `onsets` (s). Returns
+    s, noise of the `jaxspread.inference.ErrorModel` `errors`, onsets uniform in `onsets` (s). Returns
     (CurveSet, {cell_id: onset}).
 
     `observed`: optional {density: {name: values on t}} of further observables ("cell_area",
     "cell_height", from `true_series`), sampled at the same frames with the noise of
-    `observed_errors` (default `fitting.OBSERVABLE_ERRORS`) from a second random stream, so
+    `observed_errors` (default `jaxspread.inference.OBSERVABLE_ERRORS`) from a second random stream, so
     the contact areas are those drawn without them. Before contact they hold their t = 0 value.
     """
     from .problem import OBSERVABLE_ERRORS
@@ -135,7 +135,7 @@ class ClosedForm:
     """A stand-in for `jaxspread.make_simulator(model, config)` with a closed form, to check the
     statistics of the fitting layer where simulations would take hours (tests, benchmarks):
     A(t) = 150 µm² · (s0/0.8 µm) · ρ/(ρ + 300 µm⁻²) · (1 − exp(−t σ_prot,max/(3529 Pa · 15 s))).
-    Use it as `monkeypatch.setattr(fitting.problem, "make_simulator", lambda model, config, **options: ClosedForm)`.
+    Use it as `monkeypatch.setattr(jaxspread.inference.problem, "make_simulator", lambda model, config, **options: ClosedForm)`.
     """
 
     def __init__(self, params, t):
@@ -157,7 +157,7 @@ def closed_form_area(s0, sigma_prot_max, rho, t):
 def closed_form_population(seed, spread=0.2, cells=3, densities=DENSITIES, errors=None):
     """Curves of a log-normal population of `ClosedForm` cells: s0 = 0.8 µm · exp(spread·z) per
     cell, σ_prot,max = 3529 Pa, onsets uniform in (10, 30) s, frames every 2 s from 6 s before
-    contact to 120 s after, noise of `errors` (default `fitting.ErrorModel()`). Returns
+    contact to 120 s after, noise of `errors` (default `jaxspread.inference.ErrorModel()`). Returns
     (CurveSet, {cell_id: s0})."""
     from .problem import ErrorModel
 

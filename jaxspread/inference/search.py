@@ -1,4 +1,4 @@
-"""The global search of `fitting.fit`: many starts screened in batches, the best polished.
+"""The global search of `jaxspread.inference.fit`: many starts screened in batches, the best polished.
 
 A local fit of these curves can stop far from the optimum: s0, σ_prot,max and t0 trade off along
 ridges, and the loss of the discrete model is rough where a ring more or less bonds. `MultiStart`

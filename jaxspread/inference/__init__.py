@@ -1,18 +1,18 @@
 """Fitting jaxspread models to RICM contact-area curves.
 
-- data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`fitting.data`);
-- the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`fitting.metrics`);
+- data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`jaxspread.inference.data`);
+- the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`jaxspread.inference.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, the global search `MultiStart`,
   the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the solvers `LevenbergMarquardt` and
-  `OptaxSolver` (`fitting.problem`, `fitting.fitter`, `fitting.search`, `fitting.intervals`,
-  `fitting.roughness`, `fitting.solvers`);
-- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`fitting.plots`), `plot_summary`
-  (`fitting.metrics`);
+  `OptaxSolver` (`jaxspread.inference.problem`, `jaxspread.inference.fitter`, `jaxspread.inference.search`, `jaxspread.inference.intervals`,
+  `jaxspread.inference.roughness`, `jaxspread.inference.solvers`);
+- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`jaxspread.inference.plots`), `plot_summary`
+  (`jaxspread.inference.metrics`);
 - Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
-  (`fitting.posterior`; the `posterior` extra: blackjax, arviz);
+  (`jaxspread.inference.posterior`; the `posterior` extra: blackjax, arviz);
 - cell-to-cell variability: `RandomEffects`, `fit_population`, `PopulationResult`
-  (`fitting.population`);
-- bundled synthetic data: `example_data_path` (`fitting.example`).
+  (`jaxspread.inference.population`);
+- bundled synthetic data: `example_data_path` (`jaxspread.inference.example`).
 """
 
 from .data import Curve as Curve

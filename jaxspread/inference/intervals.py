@@ -1,6 +1,6 @@
 """Profile-likelihood intervals: what the data say about each parameter, checked rather than assumed.
 
-The Gauss–Newton standard errors of `fitting.fit` assume a quadratic loss; here they are not
+The Gauss–Newton standard errors of `jaxspread.inference.fit` assume a quadratic loss; here they are not
 (t0 is traded against s0 and σ_prot,max along a ridge, and the discrete model's loss is rough),
 so the default intervals are profiles: for a parameter θ (or a combination aᵀu of fit units),
 re-fit every other unknown, onsets included, with θ pinned, and take the 95 % interval where
@@ -18,7 +18,7 @@ below the solver's tolerance) may define the profile: one that ran out of iterat
 continued (`Profiles.continue_iter`), and an end whose crossing rests on a re-fit that still did
 not converge is "unconverged", not established. Every end says why it is where it is
 (`Profile.ends`: "closed", "bound", "points", "failed", "unconverged").
-- `Profiles`: the strategy `fitting.fit` uses by default: every free parameter and the
+- `Profiles`: the strategy `jaxspread.inference.fit` uses by default: every free parameter and the
   identifiable combination s0·σ_prot,max (the protrusive force per unit length of contact line,
   µm·Pa = µN/m, which the paper holds fixed in Fig 5D).
 - `profile_likelihood`, `profile_path`: one parameter on a default or given grid.

@@ -1,7 +1,8 @@
-"""The `jaxspread` console script: one command line over the simulator and the fitting layer.
+"""The `jaxspread` console script: one command line over the simulator and the inference layer.
 
-It lives outside both packages because it imports both: `jaxspread` (the simulator, which never
-imports `fitting`) registers `simulate` and `params`, `fitting.cli` registers `fit` and `demo`.
+It sits in the application layer because it imports both: `jaxspread.cli` registers `simulate`
+and `params` (the simulator, which never imports `jaxspread.inference`), `jaxspread.inference.cli`
+registers `fit` and `demo`.
 Every command prints an error as one line on stderr: exit status 2 for bad input, 1 for a run
 that failed, 130 for Ctrl-C; progress goes to stderr and results to stdout (`jaxspread.console`).
 """
@@ -20,7 +21,7 @@ class Parser(argparse.ArgumentParser):
 
 def build_parser():
     """The argument parser of every command (each subparser sets its `handler`)."""
-    from fitting.cli import add_demo, add_fit
+    from jaxspread.inference.cli import add_demo, add_fit
     from jaxspread.cli import add_params, add_simulate
     from jaxspread.provenance import version
 

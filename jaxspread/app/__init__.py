@@ -1,0 +1,1 @@
+"""The application layer: the `jaxspread` command line (`main`), its commands, output files and plots."""

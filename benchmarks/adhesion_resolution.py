@@ -24,12 +24,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Config, Params, geometry as geo, get_model, laws, simulate, stack_params
-from jaxspread.adhesion import adhesion_energy_density
-from jaxspread.analytic import young_dupre_contact_area
-from jaxspread.models import Frozen
-from jaxspread.stokes import mixed_system
-from jaxspread.timeloop import Stepper
+from jaxspread import Config, Params, get_model, simulate, stack_params
+from jaxspread.numerics import geometry as geo
+from jaxspread.physics import laws
+from jaxspread.physics.adhesion import adhesion_energy_density
+from jaxspread.physics.analytic import young_dupre_contact_area
+from jaxspread.physics.models import Frozen
+from jaxspread.numerics.stokes import mixed_system
+from jaxspread.simulation.timeloop import Stepper
 
 
 def corner_flow(stepper, params, r, z, tension):

@@ -30,7 +30,7 @@ def run(rho, distance, t_save, config):
     import equinox as eqx
 
     import jaxspread
-    from jaxspread.contact import DiscreteContact
+    from jaxspread.physics.contact import DiscreteContact
 
     base = jaxspread.get_model("discrete")
     model = eqx.tree_at(lambda m: m.contact, base, DiscreteContact(bond_width=base.contact.bond_width,
@@ -47,9 +47,9 @@ def ring_distances(model, params, traj, config, reach=0.3):
     the exclusion)] of the candidate rings), in µm."""
     import jax.numpy as jnp
 
-    from jaxspread import laws
-    from jaxspread.contact import closest_distance
-    from jaxspread.timeloop import Stepper
+    from jaxspread.physics import laws
+    from jaxspread.physics.contact import closest_distance
+    from jaxspread.simulation.timeloop import Stepper
 
     seg = Stepper(model, config).seg
     rule = model.contact

@@ -20,9 +20,10 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxspread import Config, Params, geometry as geo, get_model  # noqa: E402
-from jaxspread.stepping import SemiImplicit  # noqa: E402
-from jaxspread.timeloop import Stepper, _diagnostics  # noqa: E402
+from jaxspread import Config, Params, get_model
+from jaxspread.numerics import geometry as geo  # noqa: E402
+from jaxspread.numerics.stepping import SemiImplicit  # noqa: E402
+from jaxspread.simulation.timeloop import Stepper, _diagnostics  # noqa: E402
 
 K_NODES = 6  # nodes next to the contact line that are recorded
 
@@ -34,7 +35,7 @@ def probe(stepper, params, state):
     s = geo.arc_length(seg, r, z)
     h = jnp.diff(s)
     diag = _diagnostics(seg, r, z, params)
-    from jaxspread.models import Frozen
+    from jaxspread.physics.models import Frozen
 
     _, local = stepper.model.tractions(seg, params, Frozen(diag["tension"], 0.0, r[-1]))
     out = {"r": r, "z": z, "h_last": h[-1], "h_min": jnp.min(h), "z_near": z[-K_NODES:], "r_near": r[-K_NODES:],

@@ -35,10 +35,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import drop, stokes
-from jaxspread import geometry as geo
-from jaxspread.analytic import lamb_rate, point_force_flow
-from jaxspread.analytic import sphere_drag as drag_exact
+from jaxspread.simulation import drop
+from jaxspread.numerics import stokes
+from jaxspread.numerics import geometry as geo
+from jaxspread.physics.analytic import lamb_rate, point_force_flow
+from jaxspread.physics.analytic import sphere_drag as drag_exact
 
 
 def _max_abs(*arrays):

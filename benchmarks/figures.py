@@ -45,8 +45,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import plotting
-from jaxspread.output import OutputError, prepare_out_dir, write_json
+from jaxspread.app import plotting
+from jaxspread.app.output import OutputError, prepare_out_dir, write_json
 
 DENSITIES_CONTINUUM = (100.0, 300.0, 1000.0, 3000.0, 10000.0)
 DENSITIES_DISCRETE = (30.0, 100.0, 1000.0, 10000.0)
@@ -227,7 +227,7 @@ def plot_7b(path, t_save, traj, densities, shifts):
 
 def young_dupre_areas(params, densities):
     """Eq 10 equilibrium areas (µm²): γ = (7π/12)σ_oρ_lD0³ (Pa·µm), τ of Eq 1 at the cap's area."""
-    from jaxspread import analytic, laws
+    from jaxspread.physics import analytic, laws
 
     out = []
     for rho in densities:

@@ -61,10 +61,10 @@ def _time(fn, args, repeats):
 def stages(model_name="discrete", n_free=24, n_disk=12, full_steps=200):
     """[(name, fn, args, per)] for every stage; `per` divides the measured time (steps)."""
     import jaxspread
-    from jaxspread import geometry as geo
-    from jaxspread import stepping, stokes
-    from jaxspread import timeloop as tl
-    from jaxspread.models import Frozen
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.numerics import stepping, stokes
+    from jaxspread.simulation import timeloop as tl
+    from jaxspread.physics.models import Frozen
 
     model = jaxspread.get_model(model_name)
     params = jaxspread.Params(mu=model.viscosity, contact_radius0=2.0)

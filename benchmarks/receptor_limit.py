@@ -20,7 +20,8 @@ import time
 import jax
 import numpy as np
 
-from jaxspread import Config, Params, get_model, laws, simulate, stack_params
+from jaxspread import Config, Params, get_model, simulate, stack_params
+from jaxspread.physics import laws
 
 
 def plateaus(model, rho_l, receptors, shifts, t_save, config):

@@ -37,8 +37,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxspread
-from jaxspread import geometry as geo
-from jaxspread import laws, stresses, timeloop
+from jaxspread.numerics import geometry as geo
+from jaxspread.physics import laws, stresses
+from jaxspread.simulation import timeloop
 
 T_SAVE = np.arange(0.0, 101.0)  # s; the table reads 25, 50 and 100 s
 T_TABLE = (25.0, 50.0, 100.0)

@@ -173,9 +173,9 @@ def main(argv=None):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    import jaxspread.cache
+    import jaxspread.app.cache
 
-    jaxspread.cache.enable()
+    jaxspread.app.cache.enable()
     out = {"n_free": n_free, "shifts": args.shifts, "bond_width": args.bond_width, "load_before": os.getloadavg()[0]}
     if args.part in ("derivative", "both"):
         rows, wall = derivative(n_free, args.shifts, args.bond_width,

@@ -56,8 +56,8 @@ def machine():
 
 
 def mixed_case(n):
-    from jaxspread import geometry as geo
-    from jaxspread import stokes
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.numerics import stokes
 
     b = stokes.SubstrateBoundary(n, n // 2)
     seg = b.segments[0]
@@ -76,8 +76,8 @@ def mixed_case(n):
 def drop_case(n):
     from numpy.polynomial import legendre
 
-    from jaxspread import geometry as geo
-    from jaxspread import stokes
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.numerics import stokes
 
     b = stokes.DropBoundary(n)
     seg = b.segments[0]

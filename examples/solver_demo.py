@@ -4,12 +4,12 @@ Run as `python examples/solver_demo.py --out DIR [--n N]`. In interface units (�
 with the resting-cell values of `jaxspread.Params` (radius d0/2 = 4.25 µm, µ = 1660 Pa·s,
 s0 = 0.8 µm) and the resting tension of Eq 1 (τ = 0.01 mN/m):
 1. a free viscous drop perturbed by a 1 % Legendre P2 mode, time-integrated (RK4) over three
-   relaxation times for ε = ±0.01 (`jaxspread.drop.relaxation_rate`); the measured decay rate is
+   relaxation times for ε = ±0.01 (`jaxspread.simulation.drop.relaxation_rate`); the measured decay rate is
    compared with Lamb's;
 2. a resting cell (spherical cap, contact radius 3 µm, on the no-slip disk, uniform tension): an
    exact equilibrium, so the computed velocity is the solver's residual;
 3. the same cap pushed outward near the contact line by the protrusion stress of Eq 8
-   (`jaxspread.stresses.protrusion_stress`, 1000 Pa at the contact line): velocity field, disk
+   (`jaxspread.physics.stresses.protrusion_stress`, 1000 Pa at the contact line): velocity field, disk
    traction, force and volume balance.
 It prints a table and writes `relaxation.png`, `velocity_field.png` and `summary.json` to DIR.
 Exit status 2 for bad options, 1 if a solve returned non-finite values, 130 on Ctrl-C.
@@ -24,10 +24,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Params, drop, laws, plotting, stokes, stresses
-from jaxspread import geometry as geo
-from jaxspread.analytic import lamb_rate
-from jaxspread.output import OutputError, prepare_out_dir, write_json
+from jaxspread import Params
+from jaxspread.simulation import drop
+from jaxspread.physics import laws, stresses
+from jaxspread.app import plotting
+from jaxspread.numerics import stokes
+from jaxspread.numerics import geometry as geo
+from jaxspread.physics.analytic import lamb_rate
+from jaxspread.app.output import OutputError, prepare_out_dir, write_json
 
 N_MIN, N_MAX = 16, 256
 CONTACT_RADIUS = 3.0  # µm

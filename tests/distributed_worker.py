@@ -1,7 +1,7 @@
 """Worker of tests/test_distributed.py: loss and gradient of a tiny fit problem, as JSON.
 
 Run alone it is the one-process reference (the test gives it two host devices); with `--coordinator host:port --num-processes N
---process-id i` it is process i of N (`jaxspread.distributed.initialize`), and the batch of
+--process-id i` it is process i of N (`jaxspread.simulation.distributed.initialize`), and the batch of
 simulations (one per ligand density) is split over every process's devices. Each process
 writes its own result to `--out` with its process index appended, so the test can check that
 every process holds the same (replicated) loss and gradient. Exit status 3: a plain JAX sum
@@ -20,8 +20,9 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxspread import Config, Params, distributed, get_model  # noqa: E402
-from jaxspread.batch import split_over_devices  # noqa: E402
+from jaxspread import Config, Params, get_model
+from jaxspread.simulation import distributed  # noqa: E402
+from jaxspread.simulation.batch import split_over_devices  # noqa: E402
 
 DENSITIES = (300.0, 1000.0, 3000.0, 10000.0)  # four runs: two per process on two processes
 # Coarse and short: the test is about the distribution, and it has to compile on 2 loaded cores.

@@ -1,4 +1,4 @@
-"""Tests of jaxspread.adhesion (continuum adhesion, Eq 6), each against a named formula or quadrature."""
+"""Tests of jaxspread.physics.adhesion (continuum adhesion, Eq 6), each against a named formula or quadrature."""
 
 import math
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from jaxspread import adhesion
-from jaxspread.adhesion import adhesion_energy_density, adhesion_stress, infinite_plane_stress
+from jaxspread.physics import adhesion
+from jaxspread.physics.adhesion import adhesion_energy_density, adhesion_stress, infinite_plane_stress
 
 SIGMA_O = 368.5  # Pa
 RHO_L = 1000.0  # µm⁻²
@@ -267,9 +267,10 @@ def test_energy_form_traction_is_the_variation_of_the_adhesion_energy(tension):
     # at −0.9τ near the contact line, and the traction is the variation of the capped energy.
     # The discretization error of this identity is 1e-4, 3e-6, 7e-8 at 12, 24, 48 elements for W,
     # and 4e-5, 3e-6, 2e-9 at 24, 48, 96 for the capped W (C¹ only): 1e-5 at 48 bounds both.
-    from jaxspread import AdhesionEnergy, Params, geometry as geo
-    from jaxspread.models import Frozen
-    from jaxspread.stokes import SubstrateBoundary
+    from jaxspread import AdhesionEnergy, Params
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.physics.models import Frozen
+    from jaxspread.numerics.stokes import SubstrateBoundary
 
     seg = SubstrateBoundary(48, 24).segments[0]
     r, z = geo.cap_nodes(seg.basis, 4.5, 2.0)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import jaxspread
-from jaxspread import batch, driver
+from jaxspread.simulation import batch, driver
 
 SCRIPT = textwrap.dedent(
     """
@@ -24,7 +24,7 @@ SCRIPT = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import jaxspread
-    from jaxspread import driver
+    from jaxspread.simulation import driver
 
     model = jaxspread.get_model("discrete")
     config = jaxspread.Config(n_free=16, n_disk=8, max_steps=32)
@@ -118,7 +118,7 @@ def test_batch_builders_agree():
     shifts = np.array([0.0, 0.5])
     a = batch.broadcast_params(jaxspread.Params(mu=200.0), site_shift=shifts)
     b = batch.stack_params([jaxspread.Params(mu=200.0, site_shift=s) for s in shifts])
-    for name in jaxspread.params.names():
+    for name in jaxspread.physics.params.names():
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert driver.batch_size(a) == 2
     np.testing.assert_array_equal(a.mu, [200.0, 200.0])

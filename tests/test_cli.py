@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from jaxspread import Params
-from jaxspread.cli import param_rows
+from jaxspread.app.cli import param_rows
 from jaxspread.app.main import main
 
 
@@ -23,7 +23,7 @@ def test_params_table_lists_every_field(capsys):
     lines = capsys.readouterr().out.splitlines()
     rows = {line.split()[0]: line for line in lines[1:] if line.strip() and not line.startswith("µ")}
     assert list(rows) == [f.name for f in Params.__dataclass_fields__.values()]
-    # name, unit, default, allowed range, meaning: read from jaxspread.params, not restated.
+    # name, unit, default, allowed range, meaning: read from jaxspread.physics.params, not restated.
     assert rows["s0"].split()[:4] == ["s0", "µm", "0.8", "(0,"]
     assert "decay length of the protrusion stress" in rows["s0"]
     assert rows["site_shift"].split()[:5] == ["site_shift", "1", "0", "[0,", "1]"]

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from jaxspread.inference import Curve, CurveSet, write_curves
-from jaxspread.inference.cli import STATE_FILE, SUMMARY_KEYS, load_state
-from jaxspread import output
+from jaxspread.app.fit_cli import STATE_FILE, SUMMARY_KEYS, load_state
+from jaxspread.app import output
 from jaxspread.app.main import build_parser, main
 
 
@@ -145,7 +145,7 @@ def test_ctrl_c_keeps_the_state_written_before_the_iteration_was_printed(data, t
 
 
 def test_error_model_options_and_per_row_sigma(data, tmp_path, capsys):
-    from jaxspread.inference.cli import build_problem, load_curves
+    from jaxspread.app.fit_cli import build_problem, load_curves
 
     args = build_parser().parse_args(_fit_argv(data, tmp_path, "--sigma-abs", "0.5", "--sigma-rel", "0.1"))
     problem = build_problem(args, load_curves(data))
@@ -196,7 +196,7 @@ class Seen(Exception):
 
 
 def test_seed_reaches_the_global_search_and_the_posterior(data, tmp_path, monkeypatch, capsys):
-    import jaxspread.inference.cli as cli
+    import jaxspread.app.fit_cli as cli
     import jaxspread.inference.fitter
     import jaxspread.inference.posterior
 

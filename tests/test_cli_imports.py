@@ -8,7 +8,7 @@ statement, also inside a function (tests/test_layering.py checks every layer tha
 `jaxspread/__main__.py` is the exception: it runs the console script (`jaxspread.app.main`).
 
 matplotlib: importing every module, the inference layer and the application included, leaves it
-out too (no module imports it at module level), and so do `params` and `simulate --help` of `jaxspread.cli` (registered on a
+out too (no module imports it at module level), and so do `params` and `simulate --help` of `jaxspread.app.cli` (registered on a
 parser of their own, without the `fit` and `demo` commands), each in a fresh interpreter.
 """
 
@@ -50,7 +50,7 @@ print(len(names), sorted(m for m in sys.modules if m.split(".")[0] == "matplotli
 
 COMMAND = """
 import argparse, contextlib, io, sys
-from jaxspread.cli import add_params, add_simulate
+from jaxspread.app.cli import add_params, add_simulate
 parser = argparse.ArgumentParser(prog="jaxspread")
 commands = parser.add_subparsers()
 add_params(commands)

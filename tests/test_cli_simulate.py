@@ -23,8 +23,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from jaxspread import Status, plotting
-from jaxspread.cli import CompileClock, failure, union_length
+from jaxspread import Status
+from jaxspread.app import plotting
+from jaxspread.app.cli import CompileClock, failure, union_length
 from jaxspread.app.main import main
 
 TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]

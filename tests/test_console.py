@@ -1,4 +1,4 @@
-"""`jaxspread.console`: progress to stderr (not with quiet), results to stdout (stderr with json),
+"""`jaxspread.app.console`: progress to stderr (not with quiet), results to stdout (stderr with json),
 errors to stderr, all of it into the run's log, the JSON document alone on stdout."""
 
 import io
@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from jaxspread.console import Console
+from jaxspread.app.console import Console
 
 
 def _run(quiet=False, as_json=False, log=None):

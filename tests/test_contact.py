@@ -1,4 +1,4 @@
-"""The discrete contact rule (`jaxspread.contact`): the soft bond step and its average over a time
+"""The discrete contact rule (`jaxspread.physics.contact`): the soft bond step and its average over a time
 step; the bond distance (Euclidean closest distance of the membrane, the membrane within d_thresh
 of the contact point left out) and its derivatives; and the independence of the bonds from the step
 at a ring spacing below d_thresh (10⁴ µm⁻²): the rule alone (fast) and the plateau of whole runs
@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread.contact import bond_step, step_averaged_bond
+from jaxspread.physics.contact import bond_step, step_averaged_bond
 
 
 def test_bond_step_is_a_c1_step_of_compact_support():
@@ -62,14 +62,14 @@ D_REST = 0.0133  # d_thresh at rest (µm), the exclusion
 
 @functools.lru_cache(maxsize=None)
 def _segment():
-    from jaxspread.timeloop import _boundary
+    from jaxspread.simulation.timeloop import _boundary
 
     return _boundary(24, 12, 0.0).segments[0]
 
 
 def _cap(radius, psi, upper=False):
     """(contact radius, nodes r, z, series coefficients) of a spherical cap meeting z = 0 at angle ψ."""
-    from jaxspread import geometry as geo
+    from jaxspread.numerics import geometry as geo
 
     seg = _segment()
     rc = radius * jnp.sin(psi)
@@ -80,7 +80,7 @@ def _cap(radius, psi, upper=False):
 @functools.partial(jax.jit, static_argnames="upper")
 def _cap_distance(radius, psi, offsets, exclusion, upper=False):
     """`closest_distance` from the rings at rc + offsets to the cap."""
-    from jaxspread.contact import closest_distance
+    from jaxspread.physics.contact import closest_distance
 
     rc, _, _, coeffs = _cap(radius, psi, upper)
     return closest_distance(_segment(), coeffs, rc + offsets, exclusion)
@@ -95,7 +95,7 @@ def _exact(delta, radius=RADIUS, psi=PSI):
 def test_bond_distance_is_the_perpendicular_distance_not_the_height():
     """Rings ahead of a cap meeting the substrate at ψ = 25°: the distance is the exact distance to the
     circle (δ·sin ψ for a straight membrane), and the height over the ring is 1/cos ψ = 1.10 times larger."""
-    from jaxspread.contact import DiscreteContact
+    from jaxspread.physics.contact import DiscreteContact
 
     delta = np.array([0.02, 0.0316, 0.05, 0.1, 0.3])  # µm; foot points beyond the exclusion
     dist = np.asarray(_cap_distance(RADIUS, PSI, jnp.asarray(delta), D_REST))
@@ -167,8 +167,8 @@ def test_bond_weight_gradients_through_one_step_match_finite_differences():
     so that the first ring ahead (31.6 nm) ends the step inside the soft step: finite in both modes
     and equal to central differences."""
     from jaxspread import Params
-    from jaxspread import geometry as geo
-    from jaxspread.contact import DiscreteContact
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.physics.contact import DiscreteContact
 
     rule = DiscreteContact(max_density=2000.0, max_radius=3.0)
     rho = 1000.0
@@ -206,8 +206,8 @@ def test_prescribed_approach_plateau_does_not_depend_on_the_step():
     half of its step's advance (the step-averaged weight is the bond's mean over the step): the
     first-order lag of a continuous bond time, not a quantization to steps."""
     from jaxspread import Params
-    from jaxspread import geometry as geo
-    from jaxspread.contact import DiscreteContact, closest_distance
+    from jaxspread.numerics import geometry as geo
+    from jaxspread.physics.contact import DiscreteContact, closest_distance
 
     rho, t_end = 10000.0, 10.0
     rule = DiscreteContact(max_density=rho, max_radius=3.0)

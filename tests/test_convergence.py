@@ -4,7 +4,7 @@
   converges to the sharp rule (bond when h ≤ d_thresh) as w shrinks, and the default width
   (0.2 nm) is within 1 % of that limit in contact area. The continuum contact rule has no width
   to shrink: it advances the contact line to the exact first crossing of the advected spectral
-  curve with z = 0 (see `jaxspread.contact`), so the continuum models already run the sharp rule.
+  curve with z = 0 (see `jaxspread.physics.contact`), so the continuum models already run the sharp rule.
 - The protrusive zipper's contact area at the default `Config` is within 1 % of a run with twice
   the elements and a quarter of the Courant number and of Δt_max.
 """
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from jaxspread import Config, Params, SemiImplicit, get_model, make_simulator
-from jaxspread.models import discrete
+from jaxspread.physics.models import discrete
 
 pytestmark = pytest.mark.slow
 

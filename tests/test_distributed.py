@@ -1,4 +1,4 @@
-"""A batch split over two processes (`jaxspread.distributed`) against one process.
+"""A batch split over two processes (`jaxspread.simulation.distributed`) against one process.
 
 Two local CPU processes (one device each) join one JAX runtime and compute the loss ½‖r‖² and
 its gradient Jᵀr (J by forward-mode AD through the simulator) of a fit problem whose four

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import special
 
-from jaxspread.elliptic import ellipe, ellipk, ellipke
+from jaxspread.numerics.elliptic import ellipe, ellipk, ellipke
 
 M = np.concatenate([np.linspace(0.0, 0.999, 3001), 1.0 - np.logspace(-12, -3, 400)])
 

@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import geometry as geo
-from jaxspread.spectral import AxisBasis, PolesBasis
+from jaxspread.numerics import geometry as geo
+from jaxspread.numerics.spectral import AxisBasis, PolesBasis
 
 A = 4.25
 

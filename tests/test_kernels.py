@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from jaxspread import kernels
+from jaxspread.numerics import kernels
 
 # (r0, z0, r, z, nr, nz): far pairs, near-axis pairs, close pairs.
 PAIRS = [

@@ -1,4 +1,4 @@
-"""Tests of jaxspread.laws (Eqs 1, 11, 12, 13) and jaxspread.params, each against a named formula or number."""
+"""Tests of jaxspread.physics.laws (Eqs 1, 11, 12, 13) and jaxspread.physics.params, each against a named formula or number."""
 
 import math
 
@@ -8,8 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import laws
-from jaxspread.params import Params, names, params_from_strings, validate
+from jaxspread.physics import laws
+from jaxspread.physics.params import Params, names, params_from_strings, validate
 
 A_CELL0 = math.pi * 8.5**2  # 226.98 µm²
 

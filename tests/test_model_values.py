@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import jaxspread as js
-from jaxspread import laws
+from jaxspread.physics import laws
 
 
 def test_the_named_versions_are_compositions_of_stresses_and_a_contact_rule():

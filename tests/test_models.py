@@ -7,8 +7,9 @@ trajectories. Resolution: 32 free-surface elements (finer than the default 24).
 import numpy as np
 import pytest
 
-from jaxspread import Config, Params, get_model, laws, simulate, stack_params
-from jaxspread.analytic import young_dupre_contact_area
+from jaxspread import Config, Params, get_model, simulate, stack_params
+from jaxspread.physics import laws
+from jaxspread.physics.analytic import young_dupre_contact_area
 
 pytestmark = pytest.mark.slow
 

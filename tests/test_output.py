@@ -1,4 +1,4 @@
-"""`jaxspread.output`: the one JSON writer (no NaN tokens, group-readable files) and `--out` folders."""
+"""`jaxspread.app.output`: the one JSON writer (no NaN tokens, group-readable files) and `--out` folders."""
 
 import json
 import os
@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from jaxspread import output
+from jaxspread.app import output
 
 
 def test_json_ready_writes_null_for_every_non_finite_number():

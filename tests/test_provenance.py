@@ -1,4 +1,4 @@
-"""`jaxspread.provenance`: version, command, data SHA-256, model, config and UTC times of a run."""
+"""`jaxspread.app.provenance`: version, command, data SHA-256, model, config and UTC times of a run."""
 
 import datetime
 import hashlib
@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 from jaxspread import Config, get_model
-from jaxspread.provenance import record, utc_now
+from jaxspread.app.provenance import record, utc_now
 
 
 def test_record_names_what_made_the_file(tmp_path):

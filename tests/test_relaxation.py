@@ -2,8 +2,8 @@
 
 import pytest
 
-from jaxspread import drop
-from jaxspread.analytic import lamb_rate
+from jaxspread.simulation import drop
+from jaxspread.physics.analytic import lamb_rate
 
 
 @pytest.mark.parametrize("n_mode", [2, 3])

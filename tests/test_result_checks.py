@@ -17,7 +17,7 @@ from scipy.optimize import OptimizeResult, least_squares
 
 import jaxspread.inference.problem as problem_module
 from jaxspread.inference import Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
-from jaxspread.inference.cli import exit_status, format_result
+from jaxspread.app.fit_cli import exit_status, format_result
 from jaxspread.inference.fitter import Objective, _result, load_result
 from jaxspread.inference.intervals import Profiles
 from jaxspread.inference.solvers import predicted_chi2
@@ -312,7 +312,7 @@ def _argv(data, out, *extra):
 
 
 def test_a_stalled_population_fit_sets_the_exit_status(cli_data, tmp_path, monkeypatch, capsys):
-    import jaxspread.inference.cli as cli
+    import jaxspread.app.fit_cli as cli
     from jaxspread.app.main import main
 
     monkeypatch.setattr(cli, "run_fit", lambda args, problem, state, out: _fake_fit_result(problem))
@@ -337,7 +337,7 @@ def _posterior(summary, divergences=0, failures=None):
 
 
 def test_posterior_diagnostics_set_the_exit_status(cli_data, tmp_path, monkeypatch, capsys):
-    import jaxspread.inference.cli as cli
+    import jaxspread.app.fit_cli as cli
     from jaxspread.app.main import main
 
     good = {"s0": {"r_hat": 1.001, "ess_bulk": 900.0}, "onset[cell_1]": {"r_hat": 1.0, "ess_bulk": 800.0}}

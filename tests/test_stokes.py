@@ -4,9 +4,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import geometry as geo
-from jaxspread import stokes
-from jaxspread.analytic import point_force_flow
+from jaxspread.numerics import geometry as geo
+from jaxspread.numerics import stokes
+from jaxspread.physics.analytic import point_force_flow
 
 
 def rel(got, exact):

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import geometry as geo
-from jaxspread import stokes
+from jaxspread.numerics import geometry as geo
+from jaxspread.numerics import stokes
 
 BOUNDARY = stokes.SubstrateBoundary(24, 12)
 SEG = BOUNDARY.segments[0]

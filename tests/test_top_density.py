@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from jaxspread import Config, Params, get_model, simulate
-from jaxspread.stepping import SemiImplicit
-from jaxspread.timeloop import State, Stepper
+from jaxspread.numerics.stepping import SemiImplicit
+from jaxspread.simulation.timeloop import State, Stepper
 
 # A state of the default run (24 + 12 elements, force form) at t = 60.09 s: vertical foot,
 # node N−1 18 nm above the substrate moving down the foot at 0.3 µm/s (benchmarks/brownian_top_density.py).

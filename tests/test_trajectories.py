@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread import MODELS, Config, Params, get_model, laws, make_simulator
+from jaxspread import MODELS, Config, Params, get_model, make_simulator
+from jaxspread.physics import laws
 
 T_END = 5.0  # s
 T_SAVE = np.linspace(0.0, T_END, 11)

@@ -1,10 +1,10 @@
 """The `jaxspread` console script: one command line over the simulator and the inference layer.
 
-It sits in the application layer because it imports both: `jaxspread.cli` registers `simulate`
-and `params` (the simulator, which never imports `jaxspread.inference`), `jaxspread.inference.cli`
+It sits in the application layer because it imports both: `jaxspread.app.cli` registers `simulate`
+and `params` (the simulator, which never imports `jaxspread.inference`), `jaxspread.app.fit_cli`
 registers `fit` and `demo`.
 Every command prints an error as one line on stderr: exit status 2 for bad input, 1 for a run
-that failed, 130 for Ctrl-C; progress goes to stderr and results to stdout (`jaxspread.console`).
+that failed, 130 for Ctrl-C; progress goes to stderr and results to stdout (`jaxspread.app.console`).
 """
 
 import argparse
@@ -21,9 +21,9 @@ class Parser(argparse.ArgumentParser):
 
 def build_parser():
     """The argument parser of every command (each subparser sets its `handler`)."""
-    from jaxspread.inference.cli import add_demo, add_fit
-    from jaxspread.cli import add_params, add_simulate
-    from jaxspread.provenance import version
+    from jaxspread.app.fit_cli import add_demo, add_fit
+    from jaxspread.app.cli import add_params, add_simulate
+    from jaxspread.app.provenance import version
 
     parser = Parser(
         prog="jaxspread",
@@ -42,8 +42,8 @@ def build_parser():
 
 
 def add_cache_options(parser):
-    """`--cache-dir` and `--no-cache`: where compiled programs are kept (`jaxspread.cache`)."""
-    from jaxspread.cache import ENV, default_dir
+    """`--cache-dir` and `--no-cache`: where compiled programs are kept (`jaxspread.app.cache`)."""
+    from jaxspread.app.cache import ENV, default_dir
 
     group = parser.add_argument_group("compilation cache")
     group.add_argument("--cache-dir", default=None, metavar="DIR",
@@ -61,11 +61,11 @@ def main(argv=None):
     """Parse `argv` (default: `sys.argv[1:]`), run the command; returns the exit status.
 
     The commands that run something (those with `--quiet` and `--json`: simulate, fit, demo) run
-    inside a `jaxspread.console.Console` (`args.console`): progress to stderr, results to stdout,
+    inside a `jaxspread.app.console.Console` (`args.console`): progress to stderr, results to stdout,
     both to the output folder's run.log. `args.command_line` (program name first) and
-    `args.started_utc` are the provenance of their output (`jaxspread.provenance`).
+    `args.started_utc` are the provenance of their output (`jaxspread.app.provenance`).
     """
-    from jaxspread.provenance import utc_now
+    from jaxspread.app.provenance import utc_now
 
     started = utc_now()
     command_line = ["jaxspread", *(sys.argv[1:] if argv is None else argv)]
@@ -74,8 +74,8 @@ def main(argv=None):
         args.command_line, args.started_utc = command_line, started
         import jax
 
-        from jaxspread import cache
-        from jaxspread.console import Console
+        from jaxspread.app import cache
+        from jaxspread.app.console import Console
 
         jax.config.update("jax_enable_x64", True)
         cache.enable(args.cache_dir, args.no_cache)

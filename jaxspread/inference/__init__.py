@@ -6,7 +6,7 @@
   the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the solvers `LevenbergMarquardt` and
   `OptaxSolver` (`jaxspread.inference.problem`, `jaxspread.inference.fitter`, `jaxspread.inference.search`, `jaxspread.inference.intervals`,
   `jaxspread.inference.roughness`, `jaxspread.inference.solvers`);
-- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`jaxspread.inference.plots`), `plot_summary`
+- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`jaxspread.app.fit_plots`), `plot_summary`
   (`jaxspread.inference.metrics`);
 - Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
   (`jaxspread.inference.posterior`; the `posterior` extra: blackjax, arviz);
@@ -32,10 +32,10 @@ from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
 from .metrics import plot_summary as plot_summary
 from .metrics import summarize as summarize
-from .plots import plot_fit as plot_fit
-from .plots import plot_profiles as plot_profiles
-from .plots import plot_population as plot_population
-from .plots import plot_waterfall as plot_waterfall
+from ..app.fit_plots import plot_fit as plot_fit
+from ..app.fit_plots import plot_profiles as plot_profiles
+from ..app.fit_plots import plot_population as plot_population
+from ..app.fit_plots import plot_waterfall as plot_waterfall
 from .population import PopulationResult as PopulationResult
 from .population import RandomEffects as RandomEffects
 from .population import fit_population as fit_population

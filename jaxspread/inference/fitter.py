@@ -35,7 +35,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Status, output
+from jaxspread import Status
+from jaxspread.app import output
 
 from .intervals import Profiles
 from .problem import FitProblem
@@ -371,7 +372,7 @@ class FitResult:
         }
 
     def save(self, path):
-        """Write `to_json` to `path` through `jaxspread.output.write_json` (null for NaN, atomic)."""
+        """Write `to_json` to `path` through `jaxspread.app.output.write_json` (null for NaN, atomic)."""
         output.write_json(path, self.to_json())
 
 

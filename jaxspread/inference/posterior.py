@@ -44,7 +44,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxspread import Status, output
+from jaxspread import Status
+from jaxspread.app import output
 
 from .problem import FitProblem
 
@@ -508,7 +509,7 @@ def _summary(idata, names, cells):
 
 def _plots(result, trace_path, pair_path):
     """Trace plot of every variable and pair plot of the free parameters (ArviZ, PNG)."""
-    from jaxspread import plotting
+    from jaxspread.app import plotting
 
     az = _arviz()
     idata = result.inference_data

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxspread import Status
-from jaxspread.params import FIELDS
+from jaxspread.physics.params import FIELDS
 
 from .metrics import fit_sigmoids
 

@@ -3,7 +3,7 @@
 `Params` is an immutable `equinox.Module`: a pytree whose leaves are the parameter values, so it
 passes through `jit`, `vmap` (fields holding arrays of a common batch shape) and `grad`. Units are
 the interface units µm, s, Pa, mN/m, molecules/µm² and J. The laws that are fixed by the paper
-(Eq 1's knots and slopes, Eq 11's 0.05/0.3/0.65 and 1.26) are constants of `jaxspread.laws`, not
+(Eq 1's knots and slopes, Eq 11's 0.05/0.3/0.65 and 1.26) are constants of `jaxspread.physics.laws`, not
 fields.
 """
 

@@ -31,13 +31,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import geometry as geo
-from . import laws
-from . import stresses
+from ..numerics import geometry as geo
+from ..physics import laws
+from ..physics import stresses
 from .batch import split_over_devices
-from .models import Frozen
-from .stepping import Explicit, SemiImplicit
-from .stokes import SubstrateBoundary
+from ..physics.models import Frozen
+from ..numerics.stepping import Explicit, SemiImplicit
+from ..numerics.stokes import SubstrateBoundary
 
 
 class Status(enum.IntEnum):
@@ -511,11 +511,11 @@ def make_simulator(model, config=Config(), t_end=None, *, devices=None, reverse=
     sorted, with t_save[0] ≥ 0. `params` fields that hold 1-D arrays of one length n are a
     batch (`vmap`; the other fields are shared) and give a `Trajectory` with a leading axis n,
     the members split over the devices of `batch.batch_mesh(devices)` (None: all of
-    `jax.devices()`, every process's after `jaxspread.distributed.initialize`; an int: the first
+    `jax.devices()`, every process's after `jaxspread.simulation.distributed.initialize`; an int: the first
     that many) and the `Trajectory` replicated on them (`batch.split_over_devices`).
     For concrete runs prefer `simulate`, which validates, runs to the end and can be interrupted.
     """
-    from .models import as_model
+    from ..physics.models import as_model
 
     require_float64()
     model = as_model(model)

@@ -2,11 +2,11 @@
 
 Call `initialize` at the start of every process, before any other JAX call; afterwards
 `jax.devices()` lists the devices of all processes, and a batch given to `make_simulator`
-or `simulate` (`jaxspread.batch`) is split over all of them: the code that splits a batch over
+or `simulate` (`jaxspread.simulation.batch`) is split over all of them: the code that splits a batch over
 the GPUs of one host is the same code that splits it over hosts. Every process must run the
 same program with the same inputs (the same data, starts and options, in the same order);
 results are replicated, so every process holds them, and `is_main()` says which one should write
-files. How to launch: docs/distributed.md. Self-check: `python -m jaxspread.distributed`.
+files. How to launch: docs/distributed.md. Self-check: `python -m jaxspread.simulation.distributed`.
 """
 
 import os
@@ -58,7 +58,7 @@ def self_check():
     is compared in every process. Returns 0 if it holds, 1 if not.
     """
     from .batch import split_over_devices
-    from .params import Params
+    from ..physics.params import Params
 
     initialize()
     n = len(jax.devices()) + 1

@@ -52,7 +52,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import geometry as geo
+from ..numerics import geometry as geo
 from . import laws
 
 _GRID = 256  # fine samples of the near-contact part of the curve

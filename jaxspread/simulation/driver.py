@@ -19,8 +19,8 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
 from .batch import BATCH_AXIS, batch_mesh, padded_size, to_host
-from .models import as_model
-from .params import Params, names, validate
+from ..physics.models import as_model
+from ..physics.params import Params, names, validate
 from .timeloop import (MAX_RUN_STEPS, Config, Status, Stepper, fill_passed, first_pass, last_pass, over_batch,
                        require_float64, saved_at, step_budget)
 

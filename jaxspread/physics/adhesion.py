@@ -41,8 +41,8 @@ import math
 import jax
 import jax.numpy as jnp
 
-from .elliptic import ellipke, horner, pochhammer
-from .quadrature import gauss_legendre
+from ..numerics.elliptic import ellipke, horner, pochhammer
+from ..numerics.quadrature import gauss_legendre
 
 _MARGIN = 12.0  # M: extent in u on either side of the bulk; drops ≲ e^(−2M) ≈ 4e-11
 _SOFTMAX_SHARPNESS = 4.0  # smooth-max offset ln2/4 at a tie, e^(−4M) at the far end

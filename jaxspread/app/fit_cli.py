@@ -14,7 +14,7 @@
   sigmoid analysis (table, `summary.png`), then the discrete model fitted for s0, t0 and
   σ_prot,max (`fit.json`, `fit.png`), compared with the values the data were made with.
 - Both write `DIR/run.log` and take `--quiet`, `--json` (`SUMMARY_KEYS` of fit.json on stdout)
-  and `--overwrite` (`jaxspread.cli.add_output_options`): without it a DIR holding the outputs
+  and `--overwrite` (`jaxspread.app.cli.add_output_options`): without it a DIR holding the outputs
   of an earlier run is refused, except by `--resume`, which goes on with them.
 
 Every option and the data are checked before the output folder is created. Exit status 2 for
@@ -40,12 +40,12 @@ import warnings
 
 import numpy as np
 
-from jaxspread import output, provenance
-from jaxspread.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options, add_set_option,
-                           elements, error, model_from_args, number)
-from jaxspread.console import LOG_FILE
+from jaxspread.app import output, provenance
+from jaxspread.app.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options,
+                               add_set_option, elements, error, model_from_args, number)
+from jaxspread.app.console import LOG_FILE
 
-from .data import DataError, load_curves
+from ..inference.data import DataError, load_curves
 
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
@@ -108,7 +108,7 @@ def build_problem(args, curves):
     including ligand densities of the data outside the model's range."""
     from jaxspread import Config, Params, get_model, params_from_strings
 
-    from .problem import ErrorModel, FitProblem
+    from ..inference.problem import ErrorModel, FitProblem
 
     try:
         options = {} if args.bond_width is None else {"bond_width": args.bond_width}
@@ -184,11 +184,11 @@ def run_fit(args, problem, state, out):
     The state is written after every iteration, before its line is printed, so an interrupted
     fit can always resume from the last iteration shown.
     """
-    from .fitter import fit
-    from .intervals import Profiles
-    from .plots import plot_fit, plot_profiles, plot_waterfall
-    from .search import MultiStart
-    from .solvers import LevenbergMarquardt, OptaxSolver
+    from ..inference.fitter import fit
+    from ..inference.intervals import Profiles
+    from .fit_plots import plot_fit, plot_profiles, plot_waterfall
+    from ..inference.search import MultiStart
+    from ..inference.solvers import LevenbergMarquardt, OptaxSolver
 
     solver = LevenbergMarquardt(max_iter=args.max_iter) if args.solver == "lm" else OptaxSolver(max_iter=args.max_iter)
     search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts), seed=args.seed)
@@ -218,7 +218,7 @@ def fit_record(args, problem, result):
 
 
 def run_provenance(args, problem):
-    """The `provenance` entry of the files a fit writes (`jaxspread.provenance.record`); its end
+    """The `provenance` entry of the files a fit writes (`jaxspread.app.provenance.record`); its end
     time is now."""
     return provenance.record(args.command_line, args.started_utc, problem.model, problem.config, data=args.data)
 
@@ -373,8 +373,8 @@ def _guarded(command, args, work):
 
 def run_population(args, problem, result, out):
     """The random-effects fit started from the fixed-effects `result`; writes population.json/.png."""
-    from .plots import plot_population
-    from .population import RandomEffects, fit_population, format_population
+    from .fit_plots import plot_population
+    from ..inference.population import RandomEffects, fit_population, format_population
 
     effects = RandomEffects(_random_effects(args, problem))
     population = fit_population(problem, result, effects)
@@ -389,7 +389,7 @@ def run_population(args, problem, result, out):
 
 def run_posterior(args, problem, result, out):
     """NUTS around the fit's optimum (`jaxspread.inference.sample_posterior`); writes DIR/posterior/."""
-    from .posterior import Posterior, sample_posterior
+    from ..inference.posterior import Posterior, sample_posterior
 
     settings = Posterior(chains=args.chains, warmup=args.posterior_samples, samples=args.posterior_samples,
                          seed=args.seed)
@@ -461,7 +461,7 @@ def _cmd_fit(args):
 
 
 def _add_common(p):
-    from .problem import ErrorModel
+    from ..inference.problem import ErrorModel
 
     p.add_argument("--free", default="s0,t0,sigma_prot_max", metavar="A,B,...",
                    help="parameters to fit, comma-separated (any Params field but rho_l, site_shift; "
@@ -529,8 +529,8 @@ def add_fit(subparsers):
 def _cmd_demo(args):
     from jaxspread import Params
 
-    from .example import example_data_path
-    from .metrics import fit_sigmoids, format_table, plot_summary, summarize
+    from ..inference.example import example_data_path
+    from ..inference.metrics import fit_sigmoids, format_table, plot_summary, summarize
 
     t_start = time.perf_counter()
     args.data = example_data_path()

@@ -1,6 +1,6 @@
 """The `simulate` and `params` commands of the `jaxspread` command line, and what commands share.
 
-The console script's dispatcher (`jaxspread.app.main`) registers these next to `jaxspread.inference.cli`'s `fit`
+The console script's dispatcher (`jaxspread.app.main`) registers these next to `jaxspread.app.fit_cli`'s `fit`
 and `demo`; this module never imports `jaxspread.inference`.
 
 `jaxspread simulate --model M --out DIR [--set name=value ...] [--density RHO] [--shifts K]
@@ -14,10 +14,10 @@ writing), `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif`
 
 What `simulate`, `fit` and `demo` share (`add_output_options`): progress on stderr (none with
 --quiet), results on stdout (with --json, one JSON summary instead), both in DIR/run.log
-(`jaxspread.console`); an output folder holding the files of an earlier run is refused unless
+(`jaxspread.app.console`); an output folder holding the files of an earlier run is refused unless
 --overwrite, which removes them first (`output.claim_out_dir`).
 
-Neither this module nor `jaxspread.plotting` imports matplotlib at module level: only the
+Neither this module nor `jaxspread.app.plotting` imports matplotlib at module level: only the
 plotting functions do, when they run.
 
 Exit status (every command): 0 done, 1 the run failed (what it computed is written), 2 bad input
@@ -34,8 +34,8 @@ import numpy as np
 
 from . import output, plotting, provenance
 from .console import LOG_FILE
-from .params import FIELDS, Params, names, params_from_strings
-from .timeloop import MAX_ELEMENTS, MAX_RUN_STEPS, step_budget
+from ..physics.params import FIELDS, Params, names, params_from_strings
+from ..simulation.timeloop import MAX_ELEMENTS, MAX_RUN_STEPS, step_budget
 
 EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -96,7 +96,7 @@ LOWER_REFERENCE_HELP = ("the area dividing A_c in Eq 11's lower branch: the run'
 
 
 def add_output_options(parser):
-    """`--quiet` and `--json` (where the command's lines go: `jaxspread.console`), `--overwrite`."""
+    """`--quiet` and `--json` (where the command's lines go: `jaxspread.app.console`), `--overwrite`."""
     group = parser.add_argument_group("output")
     group.add_argument("--overwrite", action="store_true",
                        help="remove the outputs of an earlier run from the output folder first (without it, "
@@ -110,7 +110,7 @@ def add_output_options(parser):
 
 def add_model_options(parser):
     """`--adhesion {force,energy}` and `--lower-reference {consistent,fixed}` (model options)."""
-    from .models import ADHESION_FORMS
+    from ..physics.models import ADHESION_FORMS
 
     parser.add_argument("--adhesion", choices=tuple(ADHESION_FORMS), default=None, help=ADHESION_HELP)
     parser.add_argument("--lower-reference", choices=("consistent", "fixed"), default=None,
@@ -123,7 +123,7 @@ def add_model_options(parser):
 
 def model_from_args(name, adhesion=None, lower_reference=None, eq11=None, **options):
     """The model `name` with `--adhesion`, `--lower-reference`, `--eq11` (`ValueError` where they do not apply)."""
-    from .models import get_model
+    from ..physics.models import get_model
 
     plain = get_model(name)
     if adhesion is not None:
@@ -184,7 +184,7 @@ def add_params(subparsers):
 def progress_every(config, t_end):
     """Steps between progress lines: about `PROGRESS_LINES` per run (the library prints between
     chunks of `driver.CHUNK` steps, so a line comes at most once a chunk)."""
-    from .driver import CHUNK
+    from ..simulation.driver import CHUNK
 
     return max(CHUNK, int(step_budget(config, t_end) / PROGRESS_LINES))
 
@@ -336,7 +336,7 @@ class CompileClock:
 
 def _run(params, model, t_save, config):
     """`jaxspread.simulate`; returns (trajectory, interrupted?)."""
-    from . import Interrupted, simulate
+    from .. import Interrupted, simulate
 
     try:
         return simulate(params, model, t_save, config), False
@@ -345,7 +345,7 @@ def _run(params, model, t_save, config):
 
 
 def _cmd_simulate(args):
-    from . import Config, Status
+    from .. import Config, Status
 
     try:
         model = model_from_args(args.model, args.adhesion, args.lower_reference, args.eq11)
@@ -437,7 +437,7 @@ def failure(traj, t_end, max_steps=None):
     do not cure, or a step that stayed small but went on (the Brownian zipper's plateau at
     10⁴ µm⁻², docs/numerics.md §8): then the budget that would reach `t_end` at the pace so
     far, with 10 % to spare, is suggested, if it is within `MAX_RUN_STEPS`."""
-    from . import Status
+    from .. import Status
 
     codes = np.atleast_1d(traj.status)
     if Status(int(np.max(codes))) != Status.MAX_STEPS:
@@ -456,7 +456,7 @@ def failure(traj, t_end, max_steps=None):
 
 
 def add_simulate(subparsers):
-    from .models import MODELS
+    from ..physics.models import MODELS
 
     p = subparsers.add_parser(
         "simulate",

@@ -24,7 +24,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from . import geometry as geo
+from ..numerics import geometry as geo
 from . import laws
 from . import stresses
 from .adhesion import CAP_ONSET, adhesion_energy_density, adhesion_stress, capped_energy, interaction_energy

@@ -8,8 +8,9 @@ import jax
 import numpy as np
 from numpy.polynomial import legendre
 
-from . import geometry as geo
-from . import stokes, stresses
+from ..numerics import geometry as geo
+from ..numerics import stokes
+from ..physics import stresses
 
 
 def tension_traction(seg, r, z, tension):

@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 
-from jaxspread import plotting
+from jaxspread.app import plotting
 
 __all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_profiles", "plot_waterfall"]
 
@@ -103,7 +103,7 @@ def plot_waterfall(result, path, best=8):
 def plot_profiles(result, path):
     """Write a PNG of each profile likelihood (Δχ² against the value) with the 95 % threshold
     and interval; an open end (the profile stays below 3.84 to the search box) is marked."""
-    from .intervals import LEVEL_95
+    from ..inference.intervals import LEVEL_95
 
     profiles = result.profiles
     fig = plotting.figure((3.2 * max(len(profiles), 1), 3.2))

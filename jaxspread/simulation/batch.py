@@ -4,7 +4,7 @@ Build a batch with `stack_params` (from a list of `Params`) or `broadcast_params
 with some fields replaced by 1-D arrays) and run it with `simulate` or `make_simulator` (one
 `vmap`, the members split over the devices of `batch_mesh`: `NamedSharding(mesh,
 PartitionSpec("batch"))`, no communication between members). `batch_mesh` spans
-`jax.devices()`, which after `jaxspread.distributed.initialize` are the devices of every process:
+`jax.devices()`, which after `jaxspread.simulation.distributed.initialize` are the devices of every process:
 the same code then splits a batch over processes and hosts (docs/distributed.md), provided every
 process runs the same program with the same batch.
 """
@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .params import Params, names
+from ..physics.params import Params, names
 
 BATCH_AXIS = "batch"
 

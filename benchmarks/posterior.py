@@ -106,7 +106,9 @@ def main():
                                gradient=args.gradient, error_scale=scale))
     post = sample_posterior(problem, result, settings, progress=True)
     if args.out:
-        post.save(args.out)
+        from jaxspread.app.fit_output import save_posterior
+
+        save_posterior(post, args.out)
 
     rows = {}
     for name in truth:

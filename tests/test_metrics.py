@@ -1,4 +1,4 @@
-"""Sigmoid fits, per-density statistics, alignment and the summary plot (jaxspread/inference/metrics.py)."""
+"""Sigmoid fits, per-density statistics, alignment and the summary plot (jaxspread/inference/metrics.py; the plot: jaxspread/app/fit_plots.py)."""
 
 import math
 
@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from jaxspread.inference.data import Curve, CurveSet
+from jaxspread.app.fit_plots import plot_summary
 from jaxspread.inference.metrics import (SigmoidFit, aligned_curves, aligned_mean_curves, fit_sigmoids,
-                                         format_table, mean_sd_sem, plot_summary, summarize)
+                                         format_table, mean_sd_sem, summarize)
 
 NOISE_UM2 = 4.0  # Gaussian noise on the synthetic areas, µm²: a few % of a ~250 µm² plateau
 

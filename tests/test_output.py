@@ -33,11 +33,12 @@ def test_write_json_is_atomic_and_readable_by_the_group(tmp_path, umask_022):
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]  # no temporary file left
 
 
-def test_fit_result_save_goes_through_the_same_writer(tmp_path, umask_022, monkeypatch):
+def test_fit_json_goes_through_the_same_writer(tmp_path, umask_022, monkeypatch):
+    from jaxspread.app.fit_output import save_fit
     from jaxspread.inference.fitter import FitResult
 
     monkeypatch.setattr(FitResult, "to_json", lambda self: {"loss": float("nan"), "aic": np.inf})
-    FitResult.__new__(FitResult).save(tmp_path / "fit.json")
+    save_fit(FitResult.__new__(FitResult), tmp_path / "fit.json")
     assert json.loads((tmp_path / "fit.json").read_text()) == {"loss": None, "aic": None}
     assert (tmp_path / "fit.json").stat().st_mode & 0o777 == 0o644
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import jaxspread.inference.problem as problem_module
-from jaxspread.inference import FitProblem, MultiStart, RandomEffects, fit, fit_population, plot_population
+from jaxspread.app.fit_plots import plot_population
+from jaxspread.inference import FitProblem, MultiStart, RandomEffects, fit, fit_population
 from jaxspread.inference.example import ClosedForm, closed_form_population
 from jaxspread.inference.population import Laplace
 

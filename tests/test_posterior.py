@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from scipy.stats import truncnorm
 
+from jaxspread.app.fit_output import save_posterior
 from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, FitResult, Posterior, sample_posterior
 from jaxspread import Config, Params
 
@@ -148,7 +149,7 @@ def test_smoke_run_on_a_coarse_discrete_problem_writes_arviz_outputs(tmp_path):
     assert post.x.shape == (2, 4, 2) and np.all(np.isfinite(post.x))
     assert post.gradients > 0 and post.wall_time > 0 and post.seconds_per_batch > 0
     assert set(post.summary) == {"s0", "onset[c300]"}
-    paths = post.save(tmp_path)
+    paths = save_posterior(post, tmp_path)
     data = az.from_netcdf(paths["netcdf"])
     assert data.posterior["s0"].shape == (2, 4) and data.posterior["onset"].shape == (2, 4, 1)
     assert np.all(np.asarray(data.posterior["s0"]) > 0)

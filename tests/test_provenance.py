@@ -35,18 +35,19 @@ def test_no_data_no_data_entry():
 
 def test_posterior_summary_json_takes_the_provenance_and_writes_null_for_nan(tmp_path, monkeypatch):
     import jaxspread.inference.posterior as posterior
+    from jaxspread.app import fit_output, fit_plots
 
     class InferenceData:
         def to_netcdf(self, path):
             open(path, "wb").close()
 
-    monkeypatch.setattr(posterior, "_plots", lambda result, trace, pair: None)
+    monkeypatch.setattr(fit_plots, "plot_posterior", lambda result, trace, pair: None)
     summary = {"s0": {"q2.5": 0.1, "q97.5": 0.2, "r_hat": float("nan"), "ess_bulk": 5.0}}
     result = posterior.PosteriorResult(
         names=("s0",), cells=("c",), x=np.zeros((1, 2, 2)), inference_data=InferenceData(), summary=summary,
         step_size=0.1, inverse_mass_matrix=np.eye(2), divergences=0, failures={}, gradients=4, batches=2,
         wall_time=1.0, warmup_time=0.5, max_steps=10)
-    paths = result.save(tmp_path, extra={"provenance": {"command": "jaxspread fit d.csv --posterior"}})
+    paths = fit_output.save_posterior(result, tmp_path, extra={"provenance": {"command": "jaxspread fit d.csv --posterior"}})
     saved = json.loads(pathlib.Path(paths["summary"]).read_text())
     assert saved["provenance"] == {"command": "jaxspread fit d.csv --posterior"}
     assert saved["summary"]["s0"]["r_hat"] is None and saved["settings"]["seed"] == 0

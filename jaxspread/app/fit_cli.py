@@ -44,6 +44,7 @@ from jaxspread.app import output, provenance
 from jaxspread.app.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options,
                                add_set_option, elements, error, model_from_args, number)
 from jaxspread.app.console import LOG_FILE
+from jaxspread.app.fit_output import save_fit, save_posterior
 
 from ..inference.data import DataError, load_curves
 
@@ -202,7 +203,7 @@ def run_fit(args, problem, state, out):
 
     result = fit(problem, solver=solver, search=search, intervals=None if args.no_intervals else Profiles(),
                  state=state, callback=save_state, progress=True)
-    output.write_json(out / "fit.json", fit_record(args, problem, result))
+    save_fit(result, out / "fit.json", fit_extra(args, problem))
     plot_fit(problem, result, out / "fit.png")
     plot_waterfall(result, out / "waterfall.png")
     if result.profiles:
@@ -210,10 +211,10 @@ def run_fit(args, problem, state, out):
     return result
 
 
-def fit_record(args, problem, result):
-    """The content of fit.json: `FitResult.to_json` with the model, the data file, the seed, the
-    error models and the provenance."""
-    return {**result.to_json(), "model": problem.model.name, "data": str(args.data), "seed": args.seed,
+def fit_extra(args, problem):
+    """What fit.json holds after `FitResult.to_json` (`fit_output.save_fit`): the model, the data
+    file, the seed, the error models and the provenance."""
+    return {"model": problem.model.name, "data": str(args.data), "seed": args.seed,
             "error_model": error_record(problem), "provenance": run_provenance(args, problem)}
 
 
@@ -396,7 +397,7 @@ def run_posterior(args, problem, result, out):
     print(f"\nposterior: NUTS, {settings.chains} chains × ({settings.warmup} warm-up + {settings.samples}) draws",
           flush=True)
     post = sample_posterior(problem, result, settings)
-    paths = post.save(out / "posterior", extra={"provenance": run_provenance(args, problem)})
+    paths = save_posterior(post, out / "posterior", extra={"provenance": run_provenance(args, problem)})
     lines = [f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}"]
     for name in problem.free:
         s, (lo, hi) = post.summary[name], post.intervals[name]
@@ -530,7 +531,8 @@ def _cmd_demo(args):
     from jaxspread import Params
 
     from ..inference.example import example_data_path
-    from ..inference.metrics import fit_sigmoids, format_table, plot_summary, summarize
+    from ..inference.metrics import fit_sigmoids, format_table, summarize
+    from .fit_plots import plot_summary
 
     t_start = time.perf_counter()
     args.data = example_data_path()

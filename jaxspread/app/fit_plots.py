@@ -1,15 +1,22 @@
 """Plots of a fit: data with the fitted curves and residuals (`plot_fit`); the global search's
-waterfall and its best starts' parameters (`plot_waterfall`); the profiles (`plot_profiles`)."""
+waterfall and its best starts' parameters (`plot_waterfall`); the profiles (`plot_profiles`); the
+population's random effects (`plot_population`); the posterior's trace and pair plots
+(`plot_posterior`); the paper's Fig 2C-E analysis of the data (`plot_summary`).
+
+The inference layer returns the results; these draw them (the application layer).
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 
 from jaxspread.app import plotting
 
-__all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_profiles", "plot_waterfall"]
+__all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_posterior", "plot_profiles", "plot_summary",
+           "plot_waterfall"]
 
 
 def fitted_curves(problem, result):
@@ -145,3 +152,82 @@ def plot_population(problem, result, path):
         ax.set_title(f"{name}: median {median:.3g}, ω = {w:.2g}", fontsize=9)
         ax.legend(fontsize=7)
     fig.savefig(path, dpi=100)
+
+
+def plot_posterior(result, trace_path, pair_path):
+    """Trace plot of every variable and pair plot of the free parameters (ArviZ, PNG)."""
+    from jaxspread.inference.posterior import _arviz
+
+    az = _arviz()
+    idata = result.inference_data
+    names = list(result.names)
+    rows = len(names) + 1
+    fig = plotting.figure((9.0, 2.0 * rows))
+    az.plot_trace(idata, var_names=names + ["onset"], axes=fig.subplots(rows, 2, squeeze=False))
+    fig.savefig(trace_path, dpi=100)
+    pair = names if len(names) > 1 else names + ["onset"]  # one parameter: against the onsets
+    k = (len(names) if len(names) > 1 else 1 + len(result.cells)) - 1
+    fig = plotting.figure((2.6 * k, 2.6 * k))
+    az.plot_pair(idata, var_names=pair, divergences=True, ax=fig.subplots(k, k, squeeze=False))
+    fig.savefig(pair_path, dpi=100)
+
+
+def _density_axis(ax, densities: np.ndarray) -> None:
+    """Log density axis; symmetric-log if a zero (ligand-free control) density is present."""
+    positive = densities[densities > 0]
+    if positive.size < densities.size:
+        ax.set_xscale("symlog", linthresh=float(positive.min()) if positive.size else 1.0)
+    else:
+        ax.set_xscale("log")
+    ax.set_xlabel("ligand density (molecules/µm²)")
+
+
+def plot_summary(curveset, fits, path: str | os.PathLike, dt: float = 1.0) -> None:
+    """Write a three-panel PNG of the paper's Fig 2C-E analysis to `path`.
+
+    Panels: (1) aligned mean ± SEM contact area per density against t - t_half; (2) spreading speed
+    (maximal slope, µm²/s) and (3) plateau A_max (µm²) against density on a log axis, each cell as a
+    dot and the per-density mean ± SEM as an error bar.
+    """
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    from jaxspread.inference.metrics import aligned_mean_curves, summarize
+
+    rows = summarize(curveset, fits)
+    means = aligned_mean_curves(curveset, fits, dt=dt)
+    densities = curveset.densities
+    fig = Figure(figsize=(13.0, 4.0), layout="constrained")
+    ax_curve, ax_speed, ax_plateau = fig.subplots(1, 3)
+    palette = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, densities.size))
+
+    for color, row in zip(palette, rows):
+        m = means[row.density]
+        label = f"{row.density:g} /µm² ({row.n_cells} cells)"
+        ax_curve.plot(m.t, m.mean, color=color, label=label)
+        ax_curve.fill_between(m.t, m.mean - m.sem, m.mean + m.sem, color=color, alpha=0.25)
+    ax_curve.set_xlabel("time from half-rise, t − t_half (s)")
+    ax_curve.set_ylabel("contact area (µm²)")
+    ax_curve.set_title("aligned mean ± SEM")
+    ax_curve.legend(fontsize="small")
+
+    good = [f for f in fits if f.converged]
+    cell_density = [f.density for f in good]
+    row_density = [r.density for r in rows]
+    panels = (
+        (ax_speed, [f.max_slope for f in good], [(r.speed_mean, r.speed_sem) for r in rows],
+         "spreading speed (µm²/s)"),
+        (ax_plateau, [f.a_max for f in good], [(r.plateau_mean, r.plateau_sem) for r in rows],
+         "maximal contact area (µm²)"),
+    )
+    for ax, cell_values, mean_sem, ylabel in panels:
+        ax.scatter(cell_density, cell_values, s=12, color="0.6", label="cells")
+        mean, sem = zip(*mean_sem)
+        ax.errorbar(row_density, mean, yerr=sem, fmt="o", color="k", capsize=3,
+                    label="mean ± SEM")
+        _density_axis(ax, densities)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{ylabel.split(' (')[0]}: cells and mean ± SEM")
+        ax.set_ylim(bottom=0.0)
+        ax.legend(fontsize="small")
+    fig.savefig(os.fspath(path), dpi=120)

@@ -1,4 +1,4 @@
-"""Fitting jaxspread models to RICM contact-area curves.
+"""Fitting jaxspread models to RICM contact-area curves: the inference layer.
 
 - data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`jaxspread.inference.data`);
 - the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`jaxspread.inference.metrics`);
@@ -6,13 +6,19 @@
   the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the solvers `LevenbergMarquardt` and
   `OptaxSolver` (`jaxspread.inference.problem`, `jaxspread.inference.fitter`, `jaxspread.inference.search`, `jaxspread.inference.intervals`,
   `jaxspread.inference.roughness`, `jaxspread.inference.solvers`);
-- plots: `plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population` (`jaxspread.app.fit_plots`), `plot_summary`
-  (`jaxspread.inference.metrics`);
 - Bayesian posterior by NUTS: `Posterior`, `sample_posterior`, `PosteriorResult`
   (`jaxspread.inference.posterior`; the `posterior` extra: blackjax, arviz);
 - cell-to-cell variability: `RandomEffects`, `fit_population`, `PopulationResult`
   (`jaxspread.inference.population`);
 - bundled synthetic data: `example_data_path` (`jaxspread.inference.example`).
+
+Layering (tests/test_layering.py): a module here imports `jaxspread.inference`, the package root
+(`from jaxspread import Config, …`) and the core below it (`simulation`, `physics`, `numerics`),
+never `jaxspread.app`. It returns results; apart from the data format's reader and writer
+(`data`) it writes no files and draws nothing: the figures are
+`jaxspread.app.fit_plots` (`plot_fit`, `plot_waterfall`, `plot_profiles`, `plot_population`,
+`plot_posterior`, `plot_summary`), the files `jaxspread.app.fit_output` (`save_fit`, the one
+fit.json writer, and `save_posterior`).
 """
 
 from .data import Curve as Curve
@@ -30,12 +36,7 @@ from .intervals import Profiles as Profiles
 from .intervals import profile_likelihood as profile_likelihood
 from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
-from .metrics import plot_summary as plot_summary
 from .metrics import summarize as summarize
-from ..app.fit_plots import plot_fit as plot_fit
-from ..app.fit_plots import plot_profiles as plot_profiles
-from ..app.fit_plots import plot_population as plot_population
-from ..app.fit_plots import plot_waterfall as plot_waterfall
 from .population import PopulationResult as PopulationResult
 from .population import RandomEffects as RandomEffects
 from .population import fit_population as fit_population

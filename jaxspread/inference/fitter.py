@@ -36,7 +36,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxspread import Status
-from jaxspread.app import output
 
 from .intervals import Profiles
 from .problem import FitProblem
@@ -371,10 +370,6 @@ class FitResult:
             "loss_roughness": self.roughness,
         }
 
-    def save(self, path):
-        """Write `to_json` to `path` through `jaxspread.app.output.write_json` (null for NaN, atomic)."""
-        output.write_json(path, self.to_json())
-
 
 def _json_float(v):
     return None if v is None or not np.isfinite(v) else float(v)
@@ -389,7 +384,8 @@ def _from_json_float(v):
 
 
 def load_result(path) -> FitResult:
-    """A `FitResult` from a `fit.json` written by `FitResult.save` (or the CLI).
+    """A `FitResult` from a `fit.json` written by `jaxspread.app.fit_output.save_fit` (the CLI or a
+    script).
 
     A file without an `outcome` (written before outcomes, or edited) has outcome "unknown" and
     is not converged, whatever its `converged` says: convergence is never assumed.

@@ -1,4 +1,4 @@
-"""The paper's Fig 2 analysis of contact-area curves: sigmoid fits, per-density summaries, plots.
+"""The paper's Fig 2 analysis of contact-area curves: sigmoid fits and per-density summaries.
 
 Per cell, a logistic sigmoid (no baseline)::
 
@@ -13,14 +13,13 @@ start part-way up the rise, without describing any physics.
 Per density, speeds and plateaus are summarized as mean, standard deviation and standard error of
 the mean over the cells whose fit converged (the paper's Fig 2D-E error bars are SDs; Fig 2C's are
 SEMs: both are reported). Mean curves (Fig 2C) are computed after aligning every cell at its fitted
-half-rise time t_half.
+half-rise time t_half. The figure of this analysis is `jaxspread.app.fit_plots.plot_summary`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from typing import NamedTuple
 
 import equinox as eqx
@@ -40,7 +39,6 @@ __all__ = [
     "fit_sigmoids",
     "format_table",
     "mean_sd_sem",
-    "plot_summary",
     "summarize",
 ]
 
@@ -346,62 +344,3 @@ def aligned_mean_curves(curveset: CurveSet, fits, dt: float = 1.0) -> dict[float
         sem = np.nanstd(values, axis=0, ddof=1) / np.sqrt(n)
         result[float(rho)] = AlignedMean(grid[keep], mean, sem, n)
     return result
-
-
-def _density_axis(ax, densities: np.ndarray) -> None:
-    """Log density axis; symmetric-log if a zero (ligand-free control) density is present."""
-    positive = densities[densities > 0]
-    if positive.size < densities.size:
-        ax.set_xscale("symlog", linthresh=float(positive.min()) if positive.size else 1.0)
-    else:
-        ax.set_xscale("log")
-    ax.set_xlabel("ligand density (molecules/µm²)")
-
-
-def plot_summary(curveset: CurveSet, fits, path: str | os.PathLike, dt: float = 1.0) -> None:
-    """Write a three-panel PNG of the paper's Fig 2C-E analysis to `path`.
-
-    Panels: (1) aligned mean ± SEM contact area per density against t - t_half; (2) spreading speed
-    (maximal slope, µm²/s) and (3) plateau A_max (µm²) against density on a log axis, each cell as a
-    dot and the per-density mean ± SEM as an error bar.
-    """
-    import matplotlib
-    from matplotlib.figure import Figure
-
-    rows = summarize(curveset, fits)
-    means = aligned_mean_curves(curveset, fits, dt=dt)
-    densities = curveset.densities
-    fig = Figure(figsize=(13.0, 4.0), layout="constrained")
-    ax_curve, ax_speed, ax_plateau = fig.subplots(1, 3)
-    palette = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, densities.size))
-
-    for color, row in zip(palette, rows):
-        m = means[row.density]
-        label = f"{row.density:g} /µm² ({row.n_cells} cells)"
-        ax_curve.plot(m.t, m.mean, color=color, label=label)
-        ax_curve.fill_between(m.t, m.mean - m.sem, m.mean + m.sem, color=color, alpha=0.25)
-    ax_curve.set_xlabel("time from half-rise, t − t_half (s)")
-    ax_curve.set_ylabel("contact area (µm²)")
-    ax_curve.set_title("aligned mean ± SEM")
-    ax_curve.legend(fontsize="small")
-
-    good = [f for f in fits if f.converged]
-    cell_density = [f.density for f in good]
-    row_density = [r.density for r in rows]
-    panels = (
-        (ax_speed, [f.max_slope for f in good], [(r.speed_mean, r.speed_sem) for r in rows],
-         "spreading speed (µm²/s)"),
-        (ax_plateau, [f.a_max for f in good], [(r.plateau_mean, r.plateau_sem) for r in rows],
-         "maximal contact area (µm²)"),
-    )
-    for ax, cell_values, mean_sem, ylabel in panels:
-        ax.scatter(cell_density, cell_values, s=12, color="0.6", label="cells")
-        mean, sem = zip(*mean_sem)
-        ax.errorbar(row_density, mean, yerr=sem, fmt="o", color="k", capsize=3,
-                    label="mean ± SEM")
-        _density_axis(ax, densities)
-        ax.set_ylabel(ylabel)
-        ax.set_title(f"{ylabel.split(' (')[0]}: cells and mean ± SEM")
-        ax.set_ylim(bottom=0.0)
-        ax.legend(fontsize="small")
-    fig.savefig(os.fspath(path), dpi=120)

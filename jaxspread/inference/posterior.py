@@ -1,4 +1,4 @@
-"""A Bayesian posterior of a `FitProblem` by NUTS (blackjax), with ArviZ diagnostics and output.
+"""A Bayesian posterior of a `FitProblem` by NUTS (blackjax), with ArviZ diagnostics.
 
 The target density over the packed unknowns x = [u_1 … u_p, onset_1 … onset_n] (fit units:
 log parameters, or logits of bounded ones, and the onsets in s) is the fit's own likelihood,
@@ -28,15 +28,14 @@ chunks of `Posterior.chunk` iterations (one compiled program) with a progress li
 
 - `Posterior`: the sampler's settings (a strategy value).
 - `sample_posterior(problem, result, posterior)`: the run; returns a `PosteriorResult`.
-- `PosteriorResult`: draws, ArviZ `InferenceData`, summary, cost; `.save(folder)` writes
-  posterior.nc, summary.json, trace.png and pair.png.
+- `PosteriorResult`: draws, ArviZ `InferenceData`, summary, cost; `jaxspread.app.fit_output.save_posterior`
+  writes posterior.nc, summary.json, trace.png and pair.png.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
 import warnings
 
@@ -45,7 +44,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxspread import Status
-from jaxspread.app import output
 
 from .problem import FitProblem
 
@@ -196,19 +194,6 @@ class PosteriorResult:
                 "batches": self.batches, "wall_time_s": self.wall_time, "warmup_time_s": self.warmup_time,
                 "seconds_per_batch": self.seconds_per_batch, "max_steps": self.max_steps, "checks": self.checks,
                 "settings": dataclasses.asdict(self.posterior)}
-
-    def save(self, folder, extra=None):
-        """Write posterior.nc (ArviZ NetCDF), summary.json (`to_json`, and the entries of the
-        mapping `extra`: the command line's provenance), trace.png and pair.png into `folder`;
-        returns {what: path}."""
-        os.makedirs(folder, exist_ok=True)
-        paths = {k: os.path.join(folder, f) for k, f in
-                 (("netcdf", "posterior.nc"), ("summary", "summary.json"), ("trace", "trace.png"),
-                  ("pair", "pair.png"))}
-        self.inference_data.to_netcdf(paths["netcdf"])
-        output.write_json(paths["summary"], {**self.to_json(), **(extra or {})})
-        _plots(self, paths["trace"], paths["pair"])
-        return paths
 
 
 def _arviz():
@@ -505,21 +490,3 @@ def _summary(idata, names, cells):
                          "ess_bulk": float(az.ess(s, method="bulk")), "ess_tail": float(az.ess(s, method="tail")),
                          "r_hat": float(az.rhat(s))}
     return out
-
-
-def _plots(result, trace_path, pair_path):
-    """Trace plot of every variable and pair plot of the free parameters (ArviZ, PNG)."""
-    from jaxspread.app import plotting
-
-    az = _arviz()
-    idata = result.inference_data
-    names = list(result.names)
-    rows = len(names) + 1
-    fig = plotting.figure((9.0, 2.0 * rows))
-    az.plot_trace(idata, var_names=names + ["onset"], axes=fig.subplots(rows, 2, squeeze=False))
-    fig.savefig(trace_path, dpi=100)
-    pair = names if len(names) > 1 else names + ["onset"]  # one parameter: against the onsets
-    k = (len(names) if len(names) > 1 else 1 + len(result.cells)) - 1
-    fig = plotting.figure((2.6 * k, 2.6 * k))
-    az.plot_pair(idata, var_names=pair, divergences=True, ax=fig.subplots(k, k, squeeze=False))
-    fig.savefig(pair_path, dpi=100)

@@ -1,4 +1,5 @@
-"""Sigmoid fits, per-density statistics, alignment and the summary plot (jaxspread/inference/metrics.py; the plot: jaxspread/app/fit_plots.py)."""
+"""Sigmoid fits, per-density statistics, alignment and the summary plot (jaxspread/inference/sigmoids.py,
+metrics.py; the plot: jaxspread/app/fit_plots.py)."""
 
 import math
 
@@ -7,8 +8,8 @@ import pytest
 
 from jaxspread.inference.data import Curve, CurveSet
 from jaxspread.app.fit_plots import plot_summary
-from jaxspread.inference.metrics import (SigmoidFit, aligned_curves, aligned_mean_curves, fit_sigmoids,
-                                         format_table, mean_sd_sem, summarize)
+from jaxspread.inference.metrics import aligned_curves, aligned_mean_curves, format_table, mean_sd_sem, summarize
+from jaxspread.inference.sigmoids import SigmoidFit, fit_sigmoids
 
 NOISE_UM2 = 4.0  # Gaussian noise on the synthetic areas, µm²: a few % of a ~250 µm² plateau
 

@@ -531,7 +531,8 @@ def _cmd_demo(args):
     from jaxspread import Params
 
     from ..inference.example import example_data_path
-    from ..inference.metrics import fit_sigmoids, format_table, summarize
+    from ..inference.metrics import format_table, summarize
+    from ..inference.sigmoids import fit_sigmoids
     from .fit_plots import plot_summary
 
     t_start = time.perf_counter()

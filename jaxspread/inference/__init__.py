@@ -1,7 +1,8 @@
 """Fitting jaxspread models to RICM contact-area curves: the inference layer.
 
 - data: `load_curves`, `write_curves`, `CurveSet`, `Curve`, `DataError` (`jaxspread.inference.data`);
-- the paper's analysis (Fig 2): `fit_sigmoids`, `summarize`, `format_table` (`jaxspread.inference.metrics`);
+- the paper's analysis (Fig 2): `fit_sigmoids`, `SigmoidFit` (`jaxspread.inference.sigmoids`), `summarize`,
+  `format_table` (`jaxspread.inference.metrics`);
 - model fits: `FitProblem`, `ErrorModel`, `fit`, `FitResult`, the global search `MultiStart`,
   the intervals `Profiles` and `profile_likelihood`, the loss's `Roughness`, the solvers `LevenbergMarquardt` and
   `OptaxSolver` (`jaxspread.inference.problem`, `jaxspread.inference.fitter`, `jaxspread.inference.search`, `jaxspread.inference.intervals`,
@@ -34,7 +35,6 @@ from .fitter import load_result as load_result
 from .intervals import Profile as Profile
 from .intervals import Profiles as Profiles
 from .intervals import profile_likelihood as profile_likelihood
-from .metrics import fit_sigmoids as fit_sigmoids
 from .metrics import format_table as format_table
 from .metrics import summarize as summarize
 from .population import PopulationResult as PopulationResult
@@ -51,5 +51,7 @@ from .problem import FitProblem as FitProblem
 from .problem import ForwardMode as ForwardMode
 from .roughness import Roughness as Roughness
 from .search import MultiStart as MultiStart
+from .sigmoids import SigmoidFit as SigmoidFit
+from .sigmoids import fit_sigmoids as fit_sigmoids
 from .solvers import LevenbergMarquardt as LevenbergMarquardt
 from .solvers import OptaxSolver as OptaxSolver

@@ -21,7 +21,7 @@ import numpy as np
 from jaxspread import Status
 from jaxspread.physics.params import FIELDS
 
-from .metrics import fit_sigmoids
+from .sigmoids import fit_sigmoids
 
 __all__ = ["MultiStart", "Screening", "search_box"]
 

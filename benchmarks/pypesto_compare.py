@@ -11,7 +11,7 @@ onsets from a start 30 % off, with ErrorModel(0.5, 0.03) (the noise's size, so s
 - ours: `jaxspread.inference.fit(problem)` as a user calls it: the global search (`MultiStart`: 16 starts,
   the best 3 polished by Levenberg–Marquardt) and the 95 % profile intervals `result.intervals`;
 - pyPESTO: `to_pypesto` (bounds start·3^±1 as our search box, onsets ± 20 s) on the same
-  objective (`jaxspread.inference.fitter.Objective`: residuals and finite-difference Jacobian),
+  objective (`jaxspread.inference.objective.Objective`: residuals and finite-difference Jacobian),
   `pypesto.optimize.minimize` with scipy's trust-region least squares (`ls_trf`) from `--starts`
   starts (the first the problem's start with our starting onsets, the others uniform in the
   bounds, resampled where the simulation fails), then `pypesto.profile.parameter_profile` of

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit
-from jaxspread.inference.fitter import Objective
+from jaxspread.inference.objective import Objective
 from jaxspread.inference.intervals import profile_path
 from jaxspread.inference.solvers import LevenbergMarquardt
 from jaxspread import Config, Params, simulate

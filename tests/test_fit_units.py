@@ -160,7 +160,7 @@ def test_levenberg_marquardt_resumes_exactly():
 
 def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(capsys):
     """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h."""
-    from jaxspread.inference.fitter import Objective
+    from jaxspread.inference.objective import Objective
 
     problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
     objective = Objective(problem, [0.0] * problem.n_curves, 100)

@@ -151,3 +151,55 @@ def test_the_check_passes_a_downward_import():
     assert not violations("from ..numerics import geometry as geo\nfrom . import laws", "jaxspread.physics.models")
     assert not violations("from jaxspread import Config\nfrom ..simulation import driver", "jaxspread.inference.problem")
     assert not violations("from jaxspread.inference import fit\nfrom . import output", "jaxspread.app.fit_cli")
+
+
+def _graph():
+    """{module: modules of jaxspread it imports}, imports inside functions included."""
+    graph = {}
+    for path in MODULES:
+        name = module_name(path)
+        targets = {t for t, _ in imports(path.read_text(), name, path.name == "__init__.py")
+                   if t.split(".")[0] == "jaxspread" and is_module(t) and t != name}
+        graph[name] = targets
+    return graph
+
+
+def cycles(graph):
+    """The import cycles of `graph` ({module: imported modules}), each as a list of modules. The
+    edges between a package and the modules inside it are left out: a package re-exports its
+    submodules, and a submodule's `from . import x` (or `from jaxspread import Config`) reaches
+    the package's names, not a cycle."""
+    def inside(a, b):
+        return a.startswith(b + ".")
+
+    def edges(m):
+        return {t for t in graph.get(m, ()) if not inside(m, t) and not inside(t, m)}
+    found, state = [], {}
+
+    def visit(m, stack):
+        state[m] = "open"
+        for t in sorted(edges(m)):
+            if state.get(t) == "open":
+                found.append(stack[stack.index(t):] + [t])
+            elif t not in state:
+                visit(t, stack + [t])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    return found
+
+
+def test_no_import_cycles():
+    """No module imports, directly or through others, a module that imports it back, not even
+    inside a function (`fitter` ↔ `intervals` did: the profiles needed the fit's `Objective`)."""
+    found = cycles(_graph())
+    assert not found, "\n".join(" → ".join(c) for c in found)
+
+
+def test_the_cycle_check_can_fail():
+    graph = {"jaxspread.inference.fitter": {"jaxspread.inference.intervals"},
+             "jaxspread.inference.intervals": {"jaxspread.inference.fitter"}}
+    assert cycles(graph) == [["jaxspread.inference.fitter", "jaxspread.inference.intervals",
+                              "jaxspread.inference.fitter"]]

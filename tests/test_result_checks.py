@@ -18,7 +18,8 @@ from scipy.optimize import OptimizeResult, least_squares
 import jaxspread.inference.problem as problem_module
 from jaxspread.inference import Curve, CurveSet, FitProblem, LevenbergMarquardt, MultiStart, fit, write_curves
 from jaxspread.app.fit_cli import exit_status, format_result
-from jaxspread.inference.fitter import Objective, _result, load_result
+from jaxspread.inference.fitter import _result, load_result
+from jaxspread.inference.objective import Objective
 from jaxspread.inference.intervals import Profiles
 from jaxspread.inference.solvers import predicted_chi2
 from jaxspread import Params

@@ -32,6 +32,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from .objective import Objective
+from .search import search_box
 from .solvers import LevenbergMarquardt, predicted_chi2
 
 __all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "locate_end", "profile_likelihood", "profile_path",
@@ -485,9 +487,6 @@ def profile_likelihood(problem, result, name, values=None, profiles=Profiles(), 
     By default the adaptive walk of `Profiles` within the global search's box (start·spread^±1);
     with `values` (interface units) the re-fits at exactly those values (`profile_path`).
     """
-    from .fitter import Objective
-    from .search import search_box
-
     targets = profiles.targets(problem)
     if name not in targets:
         raise ValueError(f"{name!r} is not a fitted parameter or combination of this result ({', '.join(targets)})")

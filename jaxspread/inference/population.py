@@ -35,7 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
-from .fitter import FitResult, Objective, prepare
+from .fitter import FitResult, prepare
+from .objective import Objective
 from .intervals import crossing
 from .problem import FiniteDifferences, FitProblem
 from .solvers import LevenbergMarquardt

@@ -26,7 +26,7 @@ sample starts and to step profiles): ln(start/spread) … ln(start·spread) for 
 parameter; for a bounded one, its `FitProblem.bounds` pulled in by 10⁻³ of the range (the logistic
 coordinate of lo and hi is ∓∞); each onset within ± `onset_window` s of its starting value.
 
-The objective is the fit's own (`jaxspread.inference.fitter.Objective`): cost f = ½‖r‖² (r: the weighted
+The objective is the fit's own (`jaxspread.inference.objective.Objective`): cost f = ½‖r‖² (r: the weighted
 residuals, priors included), gradient Jᵀr, Hessian approximated by Gauss–Newton JᵀJ, residuals r
 and sensitivities J (finite differences of the simulated curves by default, `FitProblem.jacobian`).
 A request for f or r alone runs one simulation; one that needs a derivative runs the Jacobian's
@@ -165,7 +165,7 @@ def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=No
     **Arguments:**
     - `problem`: the `FitProblem`.
     - `objective`: an object with `.residuals(x)` and `.residuals_and_jacobian(x)` (numpy) over
-      the packed x, by default `jaxspread.inference.fitter.Objective` at the fit's automatic start.
+      the packed x, by default `jaxspread.inference.objective.Objective` at the fit's automatic start.
     - `spread`: unbounded physical parameters range over start/spread … start·spread.
     - `onset_window`: each onset ranges over its starting value ± this (s).
     - `onsets`: starting onsets (s), which centre their bounds and make the initial guess

@@ -1,6 +1,6 @@
 """Optimizers for `jaxspread.inference.fit`, as strategy objects with one method, `run`.
 
-Both minimise the cost ½‖r(x)‖² of a `jaxspread.inference.fitter.Objective` (residuals r, optionally with their
+Both minimise the cost ½‖r(x)‖² of a `jaxspread.inference.objective.Objective` (residuals r, optionally with their
 Jacobian J):
 
 - `LevenbergMarquardt` (default): Gauss–Newton steps (JᵀJ + λ·diag JᵀJ)δ = −Jᵀr with adaptive

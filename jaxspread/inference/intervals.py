@@ -39,7 +39,7 @@ from .solvers import LevenbergMarquardt, predicted_chi2
 __all__ = ["COMBINATIONS", "Pinned", "Profile", "Profiles", "locate_end", "profile_likelihood", "profile_path",
            "profile_walk", "walk_side"]
 
-LEVEL_95 = 3.84  # χ²₁ 95 % quantile
+LEVEL_95 = 3.84  # χ²₁ 95 % quantile (3.8415 to five figures): the one level of every profile interval
 REFIT_CHI2 = 0.1  # a re-fit whose predicted remaining decrease of χ² is below this may define a point
 RESTART_CHI2 = 0.1  # a profile point this much lower in χ² = 2·loss than the fit: not the optimum
 # Why an interval's end is where it is; only the first two are established.

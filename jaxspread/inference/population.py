@@ -36,14 +36,12 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
 from .fitter import FitResult, prepare
+from .intervals import LEVEL_95, crossing
 from .objective import Objective
-from .intervals import crossing
 from .problem import FiniteDifferences, FitProblem
 from .solvers import LevenbergMarquardt
 
 __all__ = ["Laplace", "PopulationObjective", "PopulationResult", "RandomEffects", "fit_population", "format_population"]
-
-CHI2_95 = 3.841458820694124  # χ²₁ quantile of a 95 % interval
 
 
 @dataclasses.dataclass(frozen=True)
@@ -234,7 +232,7 @@ class Laplace:
         return full(np.atleast_1d(out.x)), float(out.fun)
 
 
-def _profile_interval(f, center, scale, level=CHI2_95, points=24, reach=5.0):
+def _profile_interval(f, center, scale, level=LEVEL_95, points=24, reach=5.0):
     """(lo, hi, open_lo, open_hi, lowest) of the profile f (−2 ln L with the rest re-optimised).
 
     Δ(v) = f(v) − f_min is the likelihood-ratio statistic, with f_min the lowest f met: the

@@ -1,4 +1,4 @@
-"""File output shared by the command line, `jaxspread.inference` and the benchmarks: folders, CSV, NPZ, JSON.
+"""File output shared by the commands, the fit's files (`fit_output`) and the benchmarks: folders, CSV, NPZ, JSON.
 
 `prepare_out_dir` is called after the options are checked and before any computing, so that a
 folder that cannot be written to is reported at once (naming the option) rather than after

@@ -1,4 +1,4 @@
-"""Plots of spreading trajectories, shared by the command line, `jaxspread.inference` and the benchmarks.
+"""Plots of spreading trajectories, shared by the command line, the fit figures (`fit_plots`) and the benchmarks.
 
 Every function draws with `matplotlib.figure.Figure` (no pyplot state, no GUI backend), takes
 arrays in interface units (µm, s, Pa, mN/m) and writes one file. Missing values (NaN, save times

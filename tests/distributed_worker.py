@@ -1,7 +1,7 @@
 """Worker of tests/test_distributed.py: loss and gradient of a tiny fit problem, as JSON.
 
 Run alone it is the one-process reference (the test gives it two host devices); with `--coordinator host:port --num-processes N
---process-id i` it is process i of N (`jaxspread.distributed.initialize`), and the batch of
+--process-id i` it is process i of N (`jaxspread.simulation.distributed.initialize`), and the batch of
 simulations (one per ligand density) is split over every process's devices. Each process
 writes its own result to `--out` with its process index appended, so the test can check that
 every process holds the same (replicated) loss and gradient. Exit status 3: a plain JAX sum
@@ -20,8 +20,9 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxspread import Config, Params, distributed, get_model  # noqa: E402
-from jaxspread.batch import split_over_devices  # noqa: E402
+from jaxspread import Config, Params, get_model
+from jaxspread.simulation import distributed  # noqa: E402
+from jaxspread.simulation.batch import split_over_devices  # noqa: E402
 
 DENSITIES = (300.0, 1000.0, 3000.0, 10000.0)  # four runs: two per process on two processes
 # Coarse and short: the test is about the distribution, and it has to compile on 2 loaded cores.
@@ -36,7 +37,7 @@ def problem():
     The protrusive model with a fixed A_c,trans runs one pass, and forward mode compiles in
     about half the time of reverse mode: the gradient of ½‖r‖² is Jᵀr with the exact J.
     """
-    from fitting import Curve, CurveSet, ErrorModel, FitProblem, ForwardMode
+    from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, ForwardMode
 
     t = np.arange(0.0, 13.0, 2.0)
     curves = tuple(Curve(f"cell_{k}", rho, t + 2.0, 8.0 * (1.0 + k) * (1.0 - np.exp(-t / 6.0)) + 1.0)
@@ -89,7 +90,7 @@ def main():
         sys.exit(NO_COLLECTIVES)
     if not ok:
         sys.exit("a sum over the processes' devices came out wrong")
-    from fitting.fitter import prepare
+    from jaxspread.inference.fitter import prepare
 
     t0 = time.perf_counter()
     prob = problem()

@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from jaxspread import Status, plotting
-from jaxspread.cli import CompileClock, failure, union_length
-from jaxspread_cli import main
+from jaxspread import Status
+from jaxspread.app import plotting
+from jaxspread.app.cli import CompileClock, failure, union_length
+from jaxspread.app.main import main
 
 TINY = ["--n-free", "8", "--n-disk", "4", "--n-save", "21"]
 BASE_COLUMNS = ["time_s", "contact_area_um2", "cell_area_um2", "tension_mN_per_m", "protrusion_Pa",

@@ -1,5 +1,5 @@
 """The calibration of the profile intervals over replicates of the closed-form stand-in
-`fitting.example.ClosedForm` (the loop of `benchmarks/coverage.py --stand-in`, at a few
+`jaxspread.inference.example.ClosedForm` (the loop of `benchmarks/coverage.py --stand-in`, at a few
 replicates; the measured coverage is in docs/fitting.md, "Checked end to end on a closed-form
 stand-in").
 
@@ -8,7 +8,7 @@ estimate in units of its interval's own standard error, z = ln(θ̂/θ)/(half-wi
 interval/1.96): over replicates, mean 0 and sd 1 where the intervals are right. Intervals 2×
 too narrow or too wide, or a bias of more than about 1.2 standard errors, fail the first test
 (fixed seeds, so it is deterministic); the second checks that a relative error brings no bias
-(σ at the fitted model, `fitting.reweighting.Reweighting`: σ at the observed area biased s0 low
+(σ at the fitted model, `jaxspread.inference.reweighting.Reweighting`: σ at the observed area biased s0 low
 by about 2r², 10 standard errors there), the third that the reweighting reaches its fixed
 point. About 20 s each on 2 cores.
 """
@@ -18,11 +18,12 @@ import math
 import numpy as np
 import pytest
 
-import fitting.problem as problem_module
-from fitting import ErrorModel, FitProblem, MultiStart, Profiles, fit, load_result
-from fitting.cli import format_result
-from fitting.data import Curve, CurveSet
-from fitting.example import ClosedForm, closed_form_area, noisy_curves
+import jaxspread.inference.problem as problem_module
+from jaxspread.inference import ErrorModel, FitProblem, MultiStart, Profiles, fit, load_result
+from jaxspread.app.fit_cli import format_result
+from jaxspread.app.fit_output import save_fit
+from jaxspread.inference.data import Curve, CurveSet
+from jaxspread.inference.example import ClosedForm, closed_form_area, noisy_curves
 from jaxspread import Params
 
 TRUTH = {"s0": 0.7, "sigma_prot_max": 3200.0}
@@ -104,6 +105,6 @@ def test_the_reweighting_reaches_its_fixed_point(monkeypatch, tmp_path):
     assert result.loss == pytest.approx(loss["model"], rel=1e-5)
     assert abs(result.loss - loss["observed"]) > 1e-2 * result.loss  # not σ at the observations
     # fit.json and the table report the rounds and the last change
-    result.save(tmp_path / "fit.json")
+    save_fit(result, tmp_path / "fit.json")
     assert load_result(tmp_path / "fit.json").reweighting == result.reweighting
     assert f"σ at the fitted model after {result.reweighting['rounds']} reweighting rounds" in format_result(result)

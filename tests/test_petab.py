@@ -1,4 +1,4 @@
-"""The PEtab export (`fitting.petab_export`): the tables' columns and rows against the problem.
+"""The PEtab export (`jaxspread.app.petab_export`): the tables' columns and rows against the problem.
 
 No simulation: the tables come from the data, the error models, the start, the bounds and a
 stand-in result. The lint test (PEtab's own checker, `petab.v1.lint`) runs where the `petab`
@@ -12,11 +12,12 @@ import types
 import numpy as np
 import pytest
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem
-from fitting.petab_export import PETAB_FILES, petab_ids, write_petab
-from fitting.search import search_box
-from jaxspread import Params, output
-from jaxspread.params import FIELDS
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem
+from jaxspread.app.petab_export import PETAB_FILES, petab_ids, write_petab
+from jaxspread.inference.search import search_box
+from jaxspread import Params
+from jaxspread.app import output
+from jaxspread.physics.params import FIELDS
 
 T = np.arange(0.0, 20.0, 2.0)
 SIGMA = np.where(np.arange(T.size) == 3, 1.5, np.nan)  # frame 3 of cell "a 1" gives its own σ
@@ -197,8 +198,8 @@ def test_ids_are_made_unique_and_the_readme_names_what_is_left_out(tmp_path):
 
 
 def test_fit_petab_option_writes_the_tables_into_out(tmp_path, capsys):
-    from fitting.cli import run_petab
-    from jaxspread_cli import build_parser
+    from jaxspread.app.fit_cli import run_petab
+    from jaxspread.app.main import build_parser
 
     with pytest.raises(SystemExit):
         build_parser().parse_args(["fit", "--help"])

@@ -1,4 +1,4 @@
-"""The NUTS posterior (`fitting.posterior`): a known Gaussian, a truncation by failed runs, a smoke run.
+"""The NUTS posterior (`jaxspread.inference.posterior`): a known Gaussian, a truncation by failed runs, a smoke run.
 
 A `FitProblem` whose simulator is replaced by contact areas linear in the parameters and in
 time has residuals exactly linear in the unknowns (the Hermite interpolant reproduces a linear
@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from scipy.stats import truncnorm
 
-from fitting import Curve, CurveSet, ErrorModel, FitProblem, FitResult, Posterior, sample_posterior
+from jaxspread.app.fit_output import save_posterior
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, FitResult, Posterior, sample_posterior
 from jaxspread import Config, Params
 
 pytest.importorskip("blackjax")
@@ -148,7 +149,7 @@ def test_smoke_run_on_a_coarse_discrete_problem_writes_arviz_outputs(tmp_path):
     assert post.x.shape == (2, 4, 2) and np.all(np.isfinite(post.x))
     assert post.gradients > 0 and post.wall_time > 0 and post.seconds_per_batch > 0
     assert set(post.summary) == {"s0", "onset[c300]"}
-    paths = post.save(tmp_path)
+    paths = save_posterior(post, tmp_path)
     data = az.from_netcdf(paths["netcdf"])
     assert data.posterior["s0"].shape == (2, 4) and data.posterior["onset"].shape == (2, 4, 1)
     assert np.all(np.asarray(data.posterior["s0"]) > 0)
@@ -163,7 +164,7 @@ def test_the_log_density_takes_sigma_at_the_model_with_its_log_term(gradient):
     """With a relative error the target is the error model's Gaussian likelihood with σ at the
     model's curve, −½Σ((A_model − A)/σ(A_model))² − Σ ln σ(A_model), and its gradient includes
     σ's dependence on x; not σ at the observations (which would bias the posterior low)."""
-    from fitting.posterior import log_density
+    from jaxspread.inference.posterior import log_density
 
     base = _linear_problem()
     errors = ErrorModel(absolute=1.0, relative=0.1)

@@ -41,7 +41,7 @@ def test_posterior_summary_json_takes_the_provenance_and_writes_null_for_nan(tmp
         def to_netcdf(self, path):
             open(path, "wb").close()
 
-    monkeypatch.setattr(fit_plots, "plot_posterior", lambda result, trace, pair: None)
+    monkeypatch.setattr(fit_plots, "plot_posterior", lambda result, trace, pair, **_: None)
     summary = {"s0": {"q2.5": 0.1, "q97.5": 0.2, "r_hat": float("nan"), "ess_bulk": 5.0}}
     result = posterior.PosteriorResult(
         names=("s0",), cells=("c",), x=np.zeros((1, 2, 2)), inference_data=InferenceData(), summary=summary,

@@ -9,8 +9,8 @@ site_shift = k/K, are one batch) and writes `trajectory.csv` (time_s, contact_ar
 cell_area_um2, tension_mN_per_m, protrusion_Pa, contact_radius_um, volume_um3, plus bound_sites
 for the discrete models and contact_area_um2_shift<k> with shifts; means over shifts),
 `shapes.npz` (t, r, z; pole first), `summary.json` (with the seconds spent compiling, running and
-writing), `area.png`, `tension_protrusion.png`, `shapes.png` and `spreading.gif` (not with
---no-gif): the save times a run reached, also when it failed or was interrupted; and `run.log`.
+writing), `area.png`, `tension_protrusion.png`, `shapes.png` (`--format pdf|svg` for other
+formats, `--dpi N`) and `spreading.gif` (not with --no-gif): the save times a run reached, also when it failed or was interrupted; and `run.log`.
 
 What `simulate`, `fit` and `demo` share (`add_output_options`): progress on stderr (none with
 --quiet), results on stdout (with --json, one JSON summary instead), both in DIR/run.log
@@ -96,8 +96,16 @@ LOWER_REFERENCE_HELP = ("the area dividing A_c in Eq 11's lower branch: the run'
 
 
 def add_output_options(parser):
-    """`--quiet` and `--json` (where the command's lines go: `jaxspread.app.console`), `--overwrite`."""
+    """`--quiet` and `--json` (where the command's lines go: `jaxspread.app.console`), `--overwrite`,
+    and the figures' `--format` (`args.format`, one of `output.FIGURE_FORMATS`) and `--dpi`
+    (`args.dpi`, dots per inch, None: each figure's own)."""
     group = parser.add_argument_group("output")
+    group.add_argument("--format", choices=output.FIGURE_FORMATS, default=output.FIGURE_FORMATS[0],
+                       help="file format of the figures (default: %(default)s; pdf and svg are vector art for "
+                       "papers); spreading.gif stays a GIF")
+    group.add_argument("--dpi", type=number(10, 1200), default=None, metavar="N",
+                       help=f"resolution of the figures in dots per inch (default: each figure's own, "
+                       f"{plotting.DPI} for simulate's; in a PDF or SVG it only sets that of raster parts)")
     group.add_argument("--overwrite", action="store_true",
                        help="remove the outputs of an earlier run from the output folder first (without it, "
                        "a folder holding them is refused); other files are left alone")
@@ -253,11 +261,12 @@ def last_state(columns):
     return float(data["time_s"][known[-1]]), float(data["contact_area_um2"][known[-1]])
 
 
-def write_outputs(out, traj, t_save, cols, shifts, title, gif=True):
+def write_outputs(out, traj, t_save, cols, shifts, title, gif=True, fmt=output.FIGURE_FORMATS[0], dpi=None):
     """Write the trajectory's files into `out`; returns their names (plots need ≥ 2 saves).
 
     `cols` are its `trajectory_columns`. With shifts, the shapes are those of the first shift
-    (all are in shapes.npz as r_shifts, z_shifts). `gif` False leaves out spreading.gif.
+    (all are in shapes.npz as r_shifts, z_shifts). `gif` False leaves out spreading.gif. The
+    figures are drawn in the format `fmt` at `dpi` dots per inch (`plotting.save`).
     """
     n = len(cols[0][1])
     output.write_csv(out / "trajectory.csv", cols)
@@ -275,11 +284,12 @@ def write_outputs(out, traj, t_save, cols, shifts, title, gif=True):
     drawn = np.isfinite(r[:n, 0]) & np.isfinite(area[:n])
     if n >= 2 and drawn.sum() >= 2:
         members = [v for k, v in data.items() if k.startswith("contact_area_um2_shift")] or None
-        plotting.plot_area(out / "area.png", t, data["contact_area_um2"], title, members)
-        plotting.plot_tension_protrusion(out / "tension_protrusion.png", t,
-                                         data["tension_mN_per_m"], data["protrusion_Pa"], title)
-        plotting.plot_shapes(out / "shapes.png", t[drawn], r[:n][drawn], z[:n][drawn], title)
-        files += ["area.png", "tension_protrusion.png", "shapes.png"]
+        figures = {name: output.figure_file(name, fmt) for name in ("area", "tension_protrusion", "shapes")}
+        plotting.plot_area(out / figures["area"], t, data["contact_area_um2"], title, members, dpi=dpi)
+        plotting.plot_tension_protrusion(out / figures["tension_protrusion"], t,
+                                         data["tension_mN_per_m"], data["protrusion_Pa"], title, dpi=dpi)
+        plotting.plot_shapes(out / figures["shapes"], t[drawn], r[:n][drawn], z[:n][drawn], title, dpi=dpi)
+        files += list(figures.values())
         if gif:
             plotting.write_gif(out / "spreading.gif", t[drawn], r[:n][drawn], z[:n][drawn],
                                area[:n][drawn], title)
@@ -388,7 +398,7 @@ def _cmd_simulate(args):
     title = f"{model.name}, ρ_l = {float(np.max(params.rho_l)):g} µm⁻²" if model.uses_density else model.name
     cols = trajectory_columns(traj, t_save, model)
     t1 = time.perf_counter()
-    files = write_outputs(out, traj, t_save, cols, shifts, title, gif=not args.no_gif)
+    files = write_outputs(out, traj, t_save, cols, shifts, title, gif=not args.no_gif, fmt=args.format, dpi=args.dpi)
     writing = time.perf_counter() - t1
     t_last, area_last = last_state(cols)
     status = Status(int(np.max(traj.status)))
@@ -460,11 +470,12 @@ def add_simulate(subparsers):
 
     p = subparsers.add_parser(
         "simulate",
-        help="simulate one model version; write trajectory.csv, shapes.npz, PNGs and a GIF",
+        help="simulate one model version; write trajectory.csv, shapes.npz, figures and a GIF",
         description="Simulate the spreading of one cell (units: µm, s, Pa, mN/m, µm⁻²) and write "
         "DIR/trajectory.csv, shapes.npz, summary.json, area.png, tension_protrusion.png, "
-        "shapes.png, spreading.gif (not with --no-gif) and run.log. Exit status 1 if the run stopped early "
-        "and 130 if interrupted (what was computed is written in both cases), 2 for bad options.",
+        "shapes.png (or .pdf, .svg: --format), spreading.gif (not with --no-gif) and run.log. Exit "
+        "status 1 if the run stopped early and 130 if interrupted (what was computed is written in "
+        "both cases), 2 for bad options.",
     )
     p.add_argument("--model", required=True, choices=tuple(MODELS), help="model version")
     add_model_options(p)

@@ -45,7 +45,8 @@ from jaxspread.app import output, provenance
 from jaxspread.app.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options, add_output_options,
                                add_set_option, elements, error, model_from_args, number)
 from jaxspread.app.console import LOG_FILE
-from jaxspread.app.fit_output import save_fit, save_posterior
+from jaxspread.app.fit_output import posterior_files, save_fit, save_posterior
+from jaxspread.app.fit_plots import interval_text
 
 from ..inference.data import DataError, load_curves
 
@@ -188,7 +189,7 @@ def run_fit(args, problem, state, out):
     """
     from ..inference.fitter import fit
     from ..inference.intervals import Profiles
-    from ..inference.fit_plots import plot_fit, plot_profiles, plot_waterfall
+    from .fit_plots import plot_fit, plot_profiles, plot_waterfall
     from ..inference.search import MultiStart
     from ..inference.solvers import LevenbergMarquardt, OptaxSolver
 
@@ -205,11 +206,18 @@ def run_fit(args, problem, state, out):
     result = fit(problem, solver=solver, search=search, intervals=None if args.no_intervals else Profiles(),
                  state=state, callback=save_state, progress=True)
     save_fit(result, out / "fit.json", fit_extra(args, problem))
-    plot_fit(problem, result, out / "fit.png")
-    plot_waterfall(result, out / "waterfall.png")
+    figure = figure_paths(args, out)
+    plot_fit(problem, result, figure("fit"), dpi=args.dpi)
+    plot_waterfall(result, figure("waterfall"), dpi=args.dpi)
     if result.profiles:
-        plot_profiles(result, out / "profiles.png")
+        plot_profiles(result, figure("profiles"), dpi=args.dpi)
     return result
+
+
+def figure_paths(args, out):
+    """A function: a figure's name (`output.FIGURES`) → its path in the folder `out`, in the
+    format of `--format` (`output.figure_file`)."""
+    return lambda name: out / output.figure_file(name, args.format)
 
 
 def fit_extra(args, problem):
@@ -258,20 +266,10 @@ def fit_summary(out, population=None, posterior=None):
     return summary
 
 
-def fit_files(result):
-    """The files `run_fit` writes besides the state, fit.json first."""
-    return ["fit.json", "fit.png", "waterfall.png"] + (["profiles.png"] if result.profiles else [])
-
-
-# How a table marks an interval end that is not closed (`jaxspread.inference.intervals.END_REASONS`).
-END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)"}
-
-
-def _interval_text(lo, hi, opened, ends=None):
-    ends = ends or tuple("bound" if o else "closed" for o in opened)
-    lo_text = ("<" if ends[0] == "bound" else "") + f"{lo:.4g}" + END_MARKS.get(ends[0], "?")
-    hi_text = (">" if ends[1] == "bound" else "") + f"{hi:.4g}" + END_MARKS.get(ends[1], "?")
-    return f"[{lo_text}, {hi_text}]"
+def fit_files(result, fmt=output.FIGURE_FORMATS[0]):
+    """The files `run_fit` writes besides the state, fit.json first; the figures in the format `fmt`."""
+    figures = ["fit", "waterfall"] + (["profiles"] if result.profiles else [])
+    return ["fit.json"] + [output.figure_file(name, fmt) for name in figures]
 
 
 def _se_text(se):
@@ -287,14 +285,14 @@ def format_result(result, truth=None):
     for n in result.names:
         row = f"{n:>18} {result.values[n]:11.5g}"
         if has:
-            row += f" {_interval_text(*result.intervals[n], result.intervals_open[n], result.interval_ends.get(n)):>26}"
+            row += f" {interval_text(*result.intervals[n], result.intervals_open[n], result.interval_ends.get(n)):>26}"
         flag = "!" if n in result.std_error_flags else " "
         row += f" {_se_text(result.std_errors[n])}{flag}"
         if truth:
             row += f" {truth.get(n, float('nan')):10.5g}"
         lines.append(row)
     for n, c in result.combinations.items():
-        row = f"{n:>18} {c['value']:11.5g} {_interval_text(*c['interval'], c['open'], c.get('ends')):>26}"
+        row = f"{n:>18} {c['value']:11.5g} {interval_text(*c['interval'], c['open'], c.get('ends')):>26}"
         lines.append(row + f" {'':11} {c['unit']} (the identifiable combination)")
     if has:
         lines.append("intervals: Δχ² ≤ 3.84 on the profile likelihood; < or > marks an end open to the search box"
@@ -381,7 +379,7 @@ def _guarded(command, args, work):
 
 def run_population(args, problem, result, out):
     """The random-effects fit started from the fixed-effects `result`; writes population.json/.png."""
-    from ..inference.fit_plots import plot_population
+    from .fit_plots import plot_population
     from ..inference.population import RandomEffects, fit_population, format_population
 
     effects = RandomEffects(_random_effects(args, problem))
@@ -389,7 +387,7 @@ def run_population(args, problem, result, out):
     payload = {**population.to_json(), "model": problem.model.name, "data": str(args.data),
                "provenance": run_provenance(args, problem)}
     output.write_json(out / "population.json", payload)
-    plot_population(problem, population, out / "population.png")
+    plot_population(problem, population, figure_paths(args, out)("population"), dpi=args.dpi)
     args.console.result("\npopulation (random effects on " + ", ".join(effects.names) + ")",
                         format_population(population))
     return population
@@ -404,18 +402,19 @@ def run_posterior(args, problem, result, out):
     print(f"\nposterior: NUTS, {settings.chains} chains × ({settings.warmup} warm-up + {settings.samples}) draws",
           flush=True)
     post = sample_posterior(problem, result, settings)
-    paths = save_posterior(post, out / "posterior", extra={"provenance": run_provenance(args, problem)})
+    paths = save_posterior(post, out / "posterior", extra={"provenance": run_provenance(args, problem)},
+                           fmt=args.format, dpi=args.dpi)
     lines = [f"{'parameter':>18} {'mean':>11} {'95 % credible':>26} {'95 % profile':>26} {'R-hat':>6} {'ESS':>6}"]
     for name in problem.free:
         s, (lo, hi) = post.summary[name], post.intervals[name]
         prof = result.intervals.get(name)
-        prof_text = "" if prof is None else _interval_text(*prof, result.intervals_open.get(name, (False, False)),
+        prof_text = "" if prof is None else interval_text(*prof, result.intervals_open.get(name, (False, False)),
                                                             result.interval_ends.get(name))
         lines.append(f"{name:>18} {s['mean']:11.5g} {f'[{lo:.4g}, {hi:.4g}]':>26} {prof_text:>26} "
                      f"{s['r_hat']:6.3f} {s['ess_bulk']:6.0f}")
     lines.append(f"{post.gradients} gradients in {post.wall_time:.0f} s ({post.seconds_per_batch:.2f} s per batch "
-                 f"of {settings.chains} chains), {post.divergences} divergences; wrote {paths['netcdf']}, "
-                 "summary.json, trace.png, pair.png")
+                 f"of {settings.chains} chains), {post.divergences} divergences; wrote "
+                 + ", ".join(paths.values()))
     args.console.result(*lines)
     return post
 
@@ -449,7 +448,7 @@ def _cmd_fit(args):
             print("observables besides the contact area: " + ", ".join(problem.observables), flush=True)
         say = args.console.result
         result = run_fit(args, problem, state, out)
-        files = fit_files(result)
+        files = fit_files(result, args.format)
         say(format_result(result), f"wrote {out / 'fit.json'}, " + ", ".join(files[1:]))
         status = exit_status(result)
         if getattr(args, "petab", False):
@@ -458,15 +457,15 @@ def _cmd_fit(args):
         stages = {}  # the population's and the posterior's results, for --json
         if getattr(args, "random_effects", None):
             population = run_population(args, problem, result, out)
-            files += ["population.json", "population.png"]
-            say(f"wrote {out / 'population.json'}, population.png")
+            files += ["population.json", output.figure_file("population", args.format)]
+            say(f"wrote {out / 'population.json'}, {files[-1]}")
             if not population.converged:
                 say(f"population fit not converged ({population.outcome}): {population.message}")
             status = status or population_status(population)
             stages["population"] = population
         if getattr(args, "posterior", False):
             post = run_posterior(args, problem, result, out)
-            files += [name for name in output.OUTPUT_FILES if name.startswith("posterior/")]
+            files += [f"posterior/{name}" for name in posterior_files(args.format).values()]
             for check, text in post.checks.items():
                 say(f"CHECK FAILED (posterior {check}): {text}")
             status = status or (EXIT_CHECKS if post.checks else 0)
@@ -479,7 +478,15 @@ def _cmd_fit(args):
     return _guarded("fit", args, work)
 
 
-def _add_common(p):
+def _n_free_help(n_free):
+    """The help of `--n-free` with the default `n_free` (None: the simulator's, `Config().n_free`)."""
+    default = ("the simulator's converged default, jaxspread.Config().n_free" if n_free is None
+               else f"{n_free}, with {max(n_free // 2, 4)} on the contact disk")
+    return f"free-surface elements of the simulations (default: {default})"
+
+
+def _add_common(p, n_free=None):
+    """The options `fit` and `demo` share; `n_free` the default of `--n-free` (None: the simulator's)."""
     from ..inference.problem import ErrorModel
 
     p.add_argument("--free", default="s0,t0,sigma_prot_max", metavar="A,B,...",
@@ -497,9 +504,7 @@ def _add_common(p):
                    "gives frames their own σ instead")
     p.add_argument("--shifts", type=number(1, 64, integer=True), default=1, metavar="K",
                    help="site shifts averaged (discrete models; default: %(default)s)")
-    p.add_argument("--n-free", type=elements, default=None, metavar="N",
-                   help="free-surface elements of the simulations (default: the simulator's converged "
-                   "default, jaxspread.Config().n_free)")
+    p.add_argument("--n-free", type=elements, default=n_free, metavar="N", help=_n_free_help(n_free))
     p.add_argument("--bond-width", type=number(0, 1, lower_open=True), default=None, metavar="W",
                    help="width of the soft bond rule of the discrete models (µm, in (0, 1]; "
                    "default: the model's)")
@@ -555,7 +560,7 @@ def _cmd_demo(args):
     from ..inference.example import example_data_path
     from ..inference.metrics import format_table, summarize
     from ..inference.sigmoids import fit_sigmoids
-    from ..inference.fit_plots import plot_summary
+    from .fit_plots import plot_summary
 
     t_start = time.perf_counter()
     args.data = example_data_path()
@@ -567,11 +572,11 @@ def _cmd_demo(args):
         sigmoids = fit_sigmoids(curves)
         say("the paper's analysis (Fig 2): sigmoid fit per cell, mean ± SEM per density",
             format_table(summarize(curves, sigmoids)) + "\n")
-        plot_summary(curves, sigmoids, out / "summary.png")
+        plot_summary(curves, sigmoids, figure_paths(args, out)("summary"), dpi=args.dpi)
         print(error_text(problem), flush=True)
         result = run_fit(args, problem, state, out)
         truth = {n: getattr(Params(), n) for n in result.names}
-        files = ["summary.png", *fit_files(result)]
+        files = [output.figure_file("summary", args.format), *fit_files(result, args.format)]
         say("\nfit (truth: the population median the synthetic cells were drawn around)",
             format_result(result, truth),
             f"\nwrote {out}/{', '.join(files)} in {time.perf_counter() - t_start:.0f} s")
@@ -587,12 +592,16 @@ def _cmd_demo(args):
 def add_demo(subparsers):
     p = subparsers.add_parser("demo", help="the main job on the bundled example data: analysis and fit",
                               description="Sigmoid analysis and a discrete-model fit of the bundled "
-                              "synthetic RICM data; writes summary.png, fit.json, fit.png, waterfall.png, "
-                              "profiles.png.")
+                              "synthetic RICM data: s0, t0 and sigma_prot_max free, a global search of "
+                              f"{DEMO['starts']} starts with the best {DEMO['polish']} polished, at "
+                              f"{DEMO['n_free']} + {max(DEMO['n_free'] // 2, 4)} elements, then the 95 % profile "
+                              "intervals (--no-intervals skips them); writes summary.png, fit.json, fit.png, "
+                              "waterfall.png, profiles.png (or .pdf, .svg: --format) and run.log. It takes tens "
+                              "of minutes on a small CPU, most of it the profiles (docs/performance.md).")
     p.add_argument("--out", default="jaxspread_demo_out", metavar="DIR",
                    help="output directory (default: %(default)s)")
     p.add_argument("--model", default="discrete", help=argparse.SUPPRESS)
-    _add_common(p)
+    _add_common(p, n_free=DEMO["n_free"])
     # A demo should finish in minutes rather than hours on a laptop: a coarser resolution (12 + 6
     # elements) and a smaller search than `fit`'s defaults (docs/fitting.md gives their cost).
-    p.set_defaults(handler=_cmd_demo, n_free=DEMO["n_free"], starts=DEMO["starts"], polish=DEMO["polish"])
+    p.set_defaults(handler=_cmd_demo, starts=DEMO["starts"], polish=DEMO["polish"])

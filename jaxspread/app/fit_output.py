@@ -7,7 +7,7 @@ import os
 
 from . import fit_plots, output
 
-__all__ = ["save_fit", "save_posterior"]
+__all__ = ["posterior_files", "save_fit", "save_posterior"]
 
 
 def save_fit(result, path, extra=None):
@@ -16,15 +16,21 @@ def save_fit(result, path, extra=None):
     output.write_json(path, {**result.to_json(), **(extra or {})})
 
 
-def save_posterior(result, folder, extra=None):
+def posterior_files(fmt=output.FIGURE_FORMATS[0]):
+    """{what: file name} of the files `save_posterior` writes in its folder, the figures in the
+    format `fmt` (`output.figure_file`): netcdf, summary, trace, pair."""
+    return {"netcdf": "posterior.nc", "summary": "summary.json",
+            **{what: os.path.basename(output.figure_file(f"posterior/{what}", fmt)) for what in ("trace", "pair")}}
+
+
+def save_posterior(result, folder, extra=None, fmt=output.FIGURE_FORMATS[0], dpi=None):
     """Write posterior.nc (ArviZ NetCDF), summary.json (`PosteriorResult.to_json`, and the entries
-    of the mapping `extra`: the command line's provenance), trace.png and pair.png
-    (`fit_plots.plot_posterior`) into `folder`; returns {what: path}."""
+    of the mapping `extra`: the command line's provenance), trace and pair figures
+    (`fit_plots.plot_posterior`, in the format `fmt` at `dpi` dots per inch, None: its own) into
+    `folder` (created if needed); returns {what: path} (`posterior_files`)."""
     os.makedirs(folder, exist_ok=True)
-    paths = {k: os.path.join(folder, f) for k, f in
-             (("netcdf", "posterior.nc"), ("summary", "summary.json"), ("trace", "trace.png"),
-              ("pair", "pair.png"))}
+    paths = {what: os.path.join(folder, name) for what, name in posterior_files(fmt).items()}
     result.inference_data.to_netcdf(paths["netcdf"])
     output.write_json(paths["summary"], {**result.to_json(), **(extra or {})})
-    fit_plots.plot_posterior(result, paths["trace"], paths["pair"])
+    fit_plots.plot_posterior(result, paths["trace"], paths["pair"], dpi=dpi)
     return paths

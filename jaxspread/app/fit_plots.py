@@ -1,7 +1,10 @@
 """Plots of a fit: data with the fitted curves and residuals (`plot_fit`); the global search's
 waterfall and its best starts' parameters (`plot_waterfall`); the profiles (`plot_profiles`); the
 population's random effects (`plot_population`); the posterior's trace and pair plots
-(`plot_posterior`); the paper's Fig 2C-E analysis of the data (`plot_summary`).
+(`plot_posterior`); the paper's Fig 2C-E analysis of the data (`plot_summary`). Each writes one
+file per figure, its format the path's suffix, at `dpi` dots per inch (`plotting.save`); axes are
+labelled with their units (`axis_label`), and the fit's title shows the 95 % profile intervals and
+says where the fit did not converge (`fit_title`).
 
 The inference layer returns the results; these draw them (the application layer).
 """
@@ -15,8 +18,58 @@ import numpy as np
 
 from jaxspread.app import plotting
 
-__all__ = ["fitted_curves", "plot_fit", "plot_population", "plot_posterior", "plot_profiles", "plot_summary",
-           "plot_waterfall"]
+__all__ = ["axis_label", "fit_title", "fitted_curves", "interval_text", "plot_fit", "plot_population",
+           "plot_posterior", "plot_profiles", "plot_summary", "plot_waterfall", "unit_of"]
+
+
+# How a table or title marks an interval end that is not closed (`jaxspread.inference.intervals.END_REASONS`).
+END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)"}
+
+
+def interval_text(lo, hi, opened, ends=None):
+    """A 95 % interval as text, "[lo, hi]" (4 significant digits): an end open to the search box
+    (`opened`, or `ends` "bound") gets < or >, an end not established its `END_MARKS`."""
+    ends = ends or tuple("bound" if o else "closed" for o in opened)
+    lo_text = ("<" if ends[0] == "bound" else "") + f"{lo:.4g}" + END_MARKS.get(ends[0], "?")
+    hi_text = (">" if ends[1] == "bound" else "") + f"{hi:.4g}" + END_MARKS.get(ends[1], "?")
+    return f"[{lo_text}, {hi_text}]"
+
+
+def unit_of(name):
+    """The interface unit of the `jaxspread.Params` field `name` ("µm", "Pa"; "" for a dimensionless
+    field, one whose unit is a description such as site_shift's, or a name that is no field)."""
+    from jaxspread.physics.params import FIELDS
+
+    unit = FIELDS[name].unit if name in FIELDS else ""
+    return "" if unit.startswith("(") else unit
+
+
+def axis_label(name, unit=None):
+    """An axis label for the parameter `name`: "name (unit)", the unit `unit` or else `unit_of(name)`;
+    the name alone where there is no unit."""
+    unit = unit_of(name) if unit is None else unit
+    return f"{name} ({unit})" if unit else name
+
+
+def fit_title(problem, result):
+    """The fit figure's title: the model, then each free parameter's value and unit with its 95 %
+    profile interval (`result.intervals`; "no profile interval" where it has none, e.g. with
+    --no-intervals), two a line; a first line "NOT CONVERGED (outcome): message" where the
+    result's `outcome` is not "converged" (a stalled, failed or unfinished fit)."""
+    parts = []
+    for n in result.names:
+        text = f"{n} = {result.values[n]:.4g}" + (f" {unit_of(n)}" if unit_of(n) else "")
+        if n in result.intervals:
+            text += " " + interval_text(*result.intervals[n], result.intervals_open.get(n, (False, False)),
+                                        result.interval_ends.get(n))
+        else:
+            text += " (no profile interval)"
+        parts.append(text)
+    lines = [", ".join(parts[k:k + 2]) for k in range(0, len(parts), 2)]
+    head = f"{problem.model.name}" + (": 95 % profile intervals" if result.intervals else "")
+    if result.outcome != "converged":
+        head = f"NOT CONVERGED ({result.outcome}): {result.message}\n{head}"
+    return "\n".join([head, *lines])
 
 
 def fitted_curves(problem, result):
@@ -36,8 +89,8 @@ def fitted_curves(problem, result):
     return np.asarray(t), np.asarray(a[0][:len(problem.densities)])  # the contact-area rows
 
 
-def plot_fit(problem, result, path, bin_width=6.0):
-    """Write a PNG: data (mean ± SEM per density, aligned at the fitted onsets) and the fit;
+def plot_fit(problem, result, path, bin_width=6.0, dpi=None):
+    """Write the figure (format: `path`'s suffix; `plotting.save`): data (mean ± SEM per density, aligned at the fitted onsets) and the fit;
     below, the weighted residuals of every observation against model time."""
     import matplotlib
 
@@ -59,21 +112,19 @@ def plot_fit(problem, result, path, bin_width=6.0):
             model = np.interp(c.t - o, t, a[k])
             bottom.plot(c.t - o, (model - c.area) / problem.area_sigma(c, model), ".",
                         ms=2, color=colors[k], alpha=0.6)
-    values = ", ".join(f"{n} = {result.values[n]:.4g}" + ("" if result.std_errors[n] is None
-                                                          else f" ± {result.std_errors[n]:.2g}") for n in result.names)
-    top.set_title(f"{problem.model.name}: {values}", fontsize=9)
+    top.set_title(fit_title(problem, result), fontsize=9, color="C3" if result.outcome != "converged" else "k")
     top.set_ylabel("contact area (µm²)")
     top.legend(fontsize=8, title="data: mean ± SEM; lines: fit", title_fontsize=8)
     bottom.axhline(0.0, color="k", lw=0.8)
     bottom.set_ylabel("residual / σ")
     bottom.set_xlabel("time since contact (s)")
     top.set_xlim(min(-10.0, float(t[0])), float(t[-1]))
-    fig.savefig(path, dpi=110)
+    plotting.save(fig, path, dpi)
 
 
 
-def plot_waterfall(result, path, best=8):
-    """Write a PNG of the global search, as parameter-estimation toolboxes show it first.
+def plot_waterfall(result, path, best=8, dpi=None):
+    """Write a figure of the global search, as parameter-estimation toolboxes show it first.
 
     Left: the loss of every start, sorted (screened: after its onsets were fitted; polished: the
     local fits' final losses), relative to the best, on a log scale. Right: the free parameters
@@ -104,11 +155,11 @@ def plot_waterfall(result, path, best=8):
     right.set_yticks(np.arange(len(names)), names)
     right.set_xlabel("value / best fit's value")
     right.set_title("red: polished fits; grey: best screened starts", fontsize=9)
-    fig.savefig(path, dpi=100)
+    plotting.save(fig, path, dpi, default=100)
 
 
-def plot_profiles(result, path):
-    """Write a PNG of each profile likelihood (Δχ² against the value) with the 95 % threshold
+def plot_profiles(result, path, dpi=None):
+    """Write a figure of each profile likelihood (Δχ² against the value) with the 95 % threshold
     and interval; an open end (the profile stays below 3.84 to the search box) is marked."""
     from ..inference.intervals import LEVEL_95
 
@@ -125,13 +176,13 @@ def plot_profiles(result, path):
                         if any(opened) else "")
         ax.set_title(title, fontsize=9)
         ax.set_xscale("log")
-        ax.set_xlabel(name)
-        ax.set_ylabel("Δχ²")
-    fig.savefig(path, dpi=100)
+        ax.set_xlabel(axis_label(name, result.combinations.get(name, {}).get("unit")))
+        ax.set_ylabel("Δχ² (profile − best fit)")
+    plotting.save(fig, path, dpi, default=100)
 
 
-def plot_population(problem, result, path):
-    """Write a PNG of a random-effects fit: each cell's value of every parameter with a random
+def plot_population(problem, result, path, dpi=None):
+    """Write a figure of a random-effects fit: each cell's value of every parameter with a random
     effect against its ligand density (log scale), the population median (line) and its 95 %
     interval (band), and the median·exp(±1.96 ω) range that holds 95 % of the population (dashes)."""
     effects = list(result.effects)
@@ -148,14 +199,15 @@ def plot_population(problem, result, path):
         ax.semilogx(densities, values, "o", color="C3", ms=4, label="cells")
         ax.set_yscale("log")
         ax.set_xlabel("ligand density (µm⁻²)")
-        ax.set_ylabel(name)
+        ax.set_ylabel(axis_label(name))
         ax.set_title(f"{name}: median {median:.3g}, ω = {w:.2g}", fontsize=9)
         ax.legend(fontsize=7)
-    fig.savefig(path, dpi=100)
+    plotting.save(fig, path, dpi, default=100)
 
 
-def plot_posterior(result, trace_path, pair_path):
-    """Trace plot of every variable and pair plot of the free parameters (ArviZ, PNG)."""
+def plot_posterior(result, trace_path, pair_path, dpi=None):
+    """Trace plot of every variable and pair plot of the free parameters (ArviZ; format: each
+    path's suffix)."""
     from jaxspread.inference.posterior import _arviz
 
     az = _arviz()
@@ -164,12 +216,12 @@ def plot_posterior(result, trace_path, pair_path):
     rows = len(names) + 1
     fig = plotting.figure((9.0, 2.0 * rows))
     az.plot_trace(idata, var_names=names + ["onset"], axes=fig.subplots(rows, 2, squeeze=False))
-    fig.savefig(trace_path, dpi=100)
+    plotting.save(fig, trace_path, dpi, default=100)
     pair = names if len(names) > 1 else names + ["onset"]  # one parameter: against the onsets
     k = (len(names) if len(names) > 1 else 1 + len(result.cells)) - 1
     fig = plotting.figure((2.6 * k, 2.6 * k))
     az.plot_pair(idata, var_names=pair, divergences=True, ax=fig.subplots(k, k, squeeze=False))
-    fig.savefig(pair_path, dpi=100)
+    plotting.save(fig, pair_path, dpi, default=100)
 
 
 def _density_axis(ax, densities: np.ndarray) -> None:
@@ -182,22 +234,20 @@ def _density_axis(ax, densities: np.ndarray) -> None:
     ax.set_xlabel("ligand density (molecules/µm²)")
 
 
-def plot_summary(curveset, fits, path: str | os.PathLike, dt: float = 1.0) -> None:
-    """Write a three-panel PNG of the paper's Fig 2C-E analysis to `path`.
+def plot_summary(curveset, fits, path: str | os.PathLike, dt: float = 1.0, dpi: float | None = None) -> None:
+    """Write a three-panel figure of the paper's Fig 2C-E analysis to `path`.
 
     Panels: (1) aligned mean ± SEM contact area per density against t - t_half; (2) spreading speed
     (maximal slope, µm²/s) and (3) plateau A_max (µm²) against density on a log axis, each cell as a
     dot and the per-density mean ± SEM as an error bar.
     """
     import matplotlib
-    from matplotlib.figure import Figure
-
     from jaxspread.inference.metrics import aligned_mean_curves, summarize
 
     rows = summarize(curveset, fits)
     means = aligned_mean_curves(curveset, fits, dt=dt)
     densities = curveset.densities
-    fig = Figure(figsize=(13.0, 4.0), layout="constrained")
+    fig = plotting.figure((13.0, 4.0))
     ax_curve, ax_speed, ax_plateau = fig.subplots(1, 3)
     palette = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, densities.size))
 
@@ -230,4 +280,4 @@ def plot_summary(curveset, fits, path: str | os.PathLike, dt: float = 1.0) -> No
         ax.set_title(f"{ylabel.split(' (')[0]}: cells and mean ± SEM")
         ax.set_ylim(bottom=0.0)
         ax.legend(fontsize="small")
-    fig.savefig(os.fspath(path), dpi=120)
+    plotting.save(fig, os.fspath(path), dpi, default=120)

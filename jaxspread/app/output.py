@@ -25,17 +25,38 @@ class OutputError(ValueError):
     """An output folder that cannot be created or written to; the message names the option."""
 
 
-# Every file a `jaxspread` command (simulate, fit, demo) writes into its output folder: what
-# `claim_out_dir` looks for, and the only files it removes.
+# The formats `--format` offers for the figures (the GIF stays a GIF), the first the default.
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+# Every figure a `jaxspread` command draws, by name: `figure_file` gives its file in a format.
+FIGURES = (
+    "area", "tension_protrusion", "shapes",  # simulate
+    "fit", "waterfall", "profiles", "population", "summary",  # fit and demo
+    "posterior/trace", "posterior/pair",  # --posterior
+)
+
+
+def figure_file(name, fmt=FIGURE_FORMATS[0]):
+    """The file (relative to the output folder) of the figure `name` (one of `FIGURES`, such as
+    "fit" or "posterior/trace") drawn in the format `fmt` (one of `FIGURE_FORMATS`): "fit.pdf".
+    Raises `ValueError` for another name or format."""
+    if name not in FIGURES:
+        raise ValueError(f"unknown figure {name!r}; one of {', '.join(FIGURES)}")
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"unknown figure format {fmt!r}; one of {', '.join(FIGURE_FORMATS)}")
+    return f"{name}.{fmt}"
+
+
+# Every file a `jaxspread` command (simulate, fit, demo) writes into its output folder, each
+# figure in every format: what `claim_out_dir` looks for, and the only files it removes.
 OUTPUT_FILES = (
-    "trajectory.csv", "shapes.npz", "summary.json", "area.png", "tension_protrusion.png", "shapes.png",
-    "spreading.gif",  # simulate
-    "fit.json", "fit.png", "waterfall.png", "profiles.png", "fit_state.json", "population.json", "population.png",
-    "summary.png",  # fit and demo
-    "posterior/posterior.nc", "posterior/summary.json", "posterior/trace.png", "posterior/pair.png",  # --posterior
+    "trajectory.csv", "shapes.npz", "summary.json", "spreading.gif",  # simulate
+    "fit.json", "fit_state.json", "population.json",  # fit and demo
+    "posterior/posterior.nc", "posterior/summary.json",  # --posterior
     "petab/problem.yaml", "petab/conditions.tsv", "petab/measurements.tsv", "petab/observables.tsv",
     "petab/parameters.tsv", "petab/README.md",  # fit --petab
     "run.log",  # every command
+    *(figure_file(name, fmt) for name in FIGURES for fmt in FIGURE_FORMATS),
 )
 
 

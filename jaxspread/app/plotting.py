@@ -1,8 +1,11 @@
 """Plots of spreading trajectories, shared by the command line, the fit figures (`fit_plots`) and the benchmarks.
 
 Every function draws with `matplotlib.figure.Figure` (no pyplot state, no GUI backend), takes
-arrays in interface units (µm, s, Pa, mN/m) and writes one file. Missing values (NaN, save times
-a run never reached) are simply not drawn.
+arrays in interface units (µm, s, Pa, mN/m) and writes one file (`save`): its format is the
+path's suffix (.png, .pdf, .svg; `jaxspread.app.output.figure_file` names the files), `dpi` its
+resolution in dots per inch (None: the figure's own default; a PDF or SVG is vector art, where
+it only sets the resolution of raster parts). Missing values (NaN, save times a run never
+reached) are simply not drawn.
 """
 
 import numpy as np
@@ -17,10 +20,42 @@ def figure(size=(6.4, 4.4)):
     return Figure(figsize=size, layout="constrained")
 
 
+DPI = 110  # the default resolution of the trajectory figures (dots per inch)
+
+
+def save(fig, path, dpi=None, default=DPI):
+    """Write `fig` to `path` in the format of its suffix (png, pdf, svg) at `dpi` dots per inch
+    (None: `default`)."""
+    fig.savefig(path, dpi=default if dpi is None else dpi)
+
+
 def outline(r, z):
     """The whole cell's outline from one meridian (pole first): mirror r → −r."""
     r, z = np.asarray(r), np.asarray(z)
     return np.concatenate([-r[::-1], r[1:]]), np.concatenate([z[::-1], z[1:]])
+
+
+def smooth_meridian(r, z, points=20):
+    """The meridian through the nodes `r`, `z` (µm, pole first; r ≥ 0) as a smooth curve, r ≥ 0
+    only: `points` samples per interval between nodes, pole first (arrays (points·(n − 1) + 1,)).
+
+    A modified-Akima spline in chord length through the nodes and their mirror images r → −r
+    (so that it meets the axis r = 0 at a right angle, as an axisymmetric cell does), cut at
+    the pole; Akima's spline follows the nodes without the overshoot of a cubic one. The nodes
+    themselves lie on the curve. Fewer than 3 nodes: the nodes as given.
+    """
+    from scipy.interpolate import Akima1DInterpolator
+
+    r, z = np.asarray(r, dtype=float), np.asarray(z, dtype=float)
+    if r.size < 3:
+        return r, z
+    x, y = outline(r, z)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    pole = r.size - 1  # the pole's index in the mirrored outline
+    fine = np.concatenate([np.linspace(a, b, points, endpoint=False) for a, b in zip(s[pole:-1], s[pole + 1:])]
+                          + [s[-1:]])
+    curve = Akima1DInterpolator(s, np.column_stack([x, y]), method="makima")(fine)
+    return np.maximum(curve[:, 0], 0.0), curve[:, 1]
 
 
 def shape_limits(r, z):
@@ -45,7 +80,7 @@ def area_axes(ax, t_end, title):
     ax.grid(alpha=0.3)
 
 
-def plot_area(path, t, area, title, members=None):
+def plot_area(path, t, area, title, members=None, dpi=None):
     """Contact area against time; `members` (k, n): single runs drawn thin behind their mean."""
     fig = figure((6, 4))
     ax = fig.subplots()
@@ -56,10 +91,10 @@ def plot_area(path, t, area, title, members=None):
     area_axes(ax, t[-1] if len(t) else 1, title)
     if members is not None:
         ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi)
 
 
-def plot_tension_protrusion(path, t, tension, protrusion, title):
+def plot_tension_protrusion(path, t, tension, protrusion, title, dpi=None):
     """Cortical tension (mN/m) and the protrusion stress at the contact line (Pa) against time."""
     fig = figure((6, 5.5))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -72,7 +107,7 @@ def plot_tension_protrusion(path, t, tension, protrusion, title):
     ax2.set_xlabel("time (s)")
     ax2.grid(alpha=0.3)
     ax2.set_xlim(0, t[-1] if len(t) else 1)
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi)
 
 
 def _shape_axes(ax, xlim, ylim):
@@ -86,16 +121,19 @@ def _shape_axes(ax, xlim, ylim):
     return substrate
 
 
-def plot_shapes(path, t, r, z, title):
-    """About five outlines of the cell, from the first save to the last (shapes (n, nodes))."""
-    fig = figure((7, 3.6))
+def plot_shapes(path, t, r, z, title, dpi=None):
+    """About five meridians of the cell, from the first save (s) to the last: r ≥ 0 against z
+    (µm), each a smooth curve through its nodes (`smooth_meridian`; shapes (n, nodes), pole
+    first), the symmetry axis r = 0 on the left."""
+    fig = figure((5.4, 3.6))
     ax = fig.subplots()
     for j, i in enumerate(snapshot_indices(len(t))):
-        ax.plot(*outline(r[i], z[i]), "-", lw=1.5, color=f"C{j}", label=f"t = {t[i]:.4g} s")
-    _shape_axes(ax, *shape_limits(r, z))
+        ax.plot(*smooth_meridian(r[i], z[i]), "-", lw=1.5, color=f"C{j}", label=f"t = {t[i]:.4g} s")
+    (_, right), ylim = shape_limits(r, z)
+    _shape_axes(ax, (0.0, right), ylim)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi)
 
 
 GIF_DPI = 80

@@ -179,7 +179,7 @@ def measurement_rows(problem, layout="cells", onsets=None):
 def parameter_rows(problem, result=None, layout="cells", spread=3.0, onset_window=60.0):
     """The parameter table: [{column: text}] (see the module docstring); `spread`: the search
     box of a free parameter without bounds, start·spread^±1 (`MultiStart.spread`)."""
-    from .search import search_box
+    from ..inference.search import search_box
 
     values, onsets = _estimates(problem, result)
     box = dict(zip(problem.free, zip(*(np.exp(b) for b in search_box(problem, spread)))))

@@ -4,7 +4,7 @@
 
 Needs the `pypesto` extra (`pip install -e '.[pypesto]'`); without it the script says so in one
 line on stderr and exits with status 1, before any work. `--hdf5 FILE` also writes pyPESTO's
-result (starts and profiles) with pyPESTO's own store (`jaxspread.inference.pypesto_problem.save_result`).
+result (starts and profiles) with pyPESTO's own store (`jaxspread.app.fit_output.save_pypesto`).
 
 The problem: the discrete model (Config(n_free=8, n_disk=4)) at 300 and 3000 µm⁻², data
 simulated at s0 = 0.7, t0 = 50 s, σ_prot,max = 3200 Pa every 2 s for `--duration` s with 3 %
@@ -159,13 +159,14 @@ class Logged:
 
 def pypesto_side(problem, objective, onsets, names, profiled, starts, quick, hdf5=None):
     """to_pypesto + multi-start + profiles: (values, loss, intervals, (fit s, profile s), extra);
-    with `hdf5`, pyPESTO's result is written to that file (`save_result`)."""
+    with `hdf5`, pyPESTO's result is written to that file (`save_pypesto`)."""
     import numpy as np
     import pypesto
     import pypesto.optimize
     import pypesto.profile
 
-    from jaxspread.inference.pypesto_problem import save_result, to_pypesto
+    from jaxspread.app.fit_output import save_pypesto
+    from jaxspread.inference.pypesto_problem import to_pypesto
 
     t = time.perf_counter()
     pp = to_pypesto(problem, Logged(objective), spread=SPREAD[quick], onset_window=WINDOW, onsets=onsets)
@@ -190,7 +191,7 @@ def pypesto_side(problem, objective, onsets, names, profiled, starts, quick, hdf
         next_guess_method="fixed_step" if quick else "adaptive_step_order_1")
     t_prof = time.perf_counter() - t
     if hdf5:
-        save_result(result, hdf5)
+        save_pypesto(result, hdf5)
     profiles = result.profile_result.list[0]
     fmin = min([fbest] + [float(np.nanmin(profiles[i].fval_path)) for i in index])
     s2 = 2.0 * fmin / max(problem.n_data - x.size, 1)

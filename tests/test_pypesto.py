@@ -211,12 +211,12 @@ def test_pypesto_profile_gives_the_linear_models_interval(pypesto):
     assert hi == pytest.approx(fake.optimum()[0] + half, abs=0.02 * half)
 
 
-def test_save_result_writes_pypestos_hdf5_and_the_best_loss_reads_back(pypesto, tmp_path):
+def test_save_pypesto_writes_pypestos_hdf5_and_the_best_loss_reads_back(pypesto, tmp_path):
     import pypesto.optimize
     import pypesto.profile
     import pypesto.store
 
-    from jaxspread.inference.pypesto_problem import save_result
+    from jaxspread.app.fit_output import save_pypesto
 
     _, fake, pp = _linear_problem(pypesto)
     opt = pypesto.optimize.ScipyOptimizer(method="ls_trf")
@@ -224,7 +224,7 @@ def test_save_result_writes_pypestos_hdf5_and_the_best_loss_reads_back(pypesto, 
     result = pypesto.profile.parameter_profile(pp, result, opt, profile_index=[0], progress_bar=False)
     path = tmp_path / "pypesto.hdf5"
     path.write_bytes(b"stale")  # replaced, not appended to
-    assert save_result(result, path) == path
+    assert save_pypesto(result, path) == path
     back = pypesto.store.read_result(path, optimize=True, profile=True)
     assert back.optimize_result.list[0].fval == result.optimize_result.list[0].fval
     np.testing.assert_array_equal(back.optimize_result.list[0].x, result.optimize_result.list[0].x)

@@ -7,7 +7,7 @@ import os
 
 from . import fit_plots, output
 
-__all__ = ["posterior_files", "save_fit", "save_posterior"]
+__all__ = ["posterior_files", "save_fit", "save_posterior", "save_pypesto"]
 
 
 def save_fit(result, path, extra=None):
@@ -34,3 +34,25 @@ def save_posterior(result, folder, extra=None, fmt=output.FIGURE_FORMATS[0], dpi
     output.write_json(paths["summary"], {**result.to_json(), **(extra or {})})
     fit_plots.plot_posterior(result, paths["trace"], paths["pair"], dpi=dpi)
     return paths
+
+
+def save_pypesto(result, path):
+    """Write the pyPESTO `Result` `result` to the HDF5 file `path` (replacing a file there) with
+    pyPESTO's own store, `pypesto.store.write_result`: the problem's bounds, names and scales (not
+    its objective, which cannot be stored), every start's optimum (x in fit units, fval = ½‖r‖²),
+    and the profiles and samples where the result has them. Read it back with
+    `pypesto.store.read_result(path, optimize=True, profile=True)`.
+
+    **Returns:** the path, a `pathlib.Path`.
+    """
+    import pathlib
+
+    try:
+        import pypesto.store
+    except ImportError as e:
+        raise ImportError("saving a pyPESTO result needs pyPESTO: pip install -e '.[pypesto]'") from e
+    path = pathlib.Path(path)
+    if path.exists():
+        path.unlink()  # pyPESTO's writers add groups to an existing file: start from an empty one
+    pypesto.store.write_result(result, str(path), overwrite=True)
+    return path

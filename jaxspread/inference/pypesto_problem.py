@@ -41,11 +41,10 @@ the estimated s² = Σr²/(n − p). Compare intervals with that in mind (benchm
 reads both off with the same s²). The objective shares compiled simulators between copies
 (pyPESTO deep-copies problems), and cannot be pickled: use pyPESTO's default single-core engine.
 
-`save_result` writes a pyPESTO `Result` (its problem, starts, profiles and samples) to an HDF5
-file with pyPESTO's own store, which `pypesto.store.read_result` reads back.
+A pyPESTO `Result` is written to its HDF5 file by the application (`jaxspread.app.fit_output.save_pypesto`).
 
 The bounds, names and cached evaluator (`packed_bounds`, `x_names`, `x_scales`,
-`CachedEvaluator`) need no pyPESTO; only `to_pypesto` and `save_result` import it.
+`CachedEvaluator`) need no pyPESTO; only `to_pypesto` imports it.
 """
 
 from __future__ import annotations
@@ -55,7 +54,7 @@ import math
 
 import numpy as np
 
-__all__ = ["CachedEvaluator", "default_objective", "packed_bounds", "save_result", "to_pypesto", "x_names",
+__all__ = ["CachedEvaluator", "default_objective", "packed_bounds", "to_pypesto", "x_names",
            "x_scales"]
 
 BOUND_MARGIN = 1e-3  # fraction of a FitProblem bound's range kept off each end (logit(1e-3) ≈ −6.9)
@@ -194,27 +193,6 @@ def to_pypesto(problem, objective=None, spread=3.0, onset_window=60.0, onsets=No
     pobj = _objective_class(pypesto)(evaluator, names)
     return pypesto.Problem(pobj, lb, ub, x_names=names, x_scales=x_scales(problem), x_guesses=[x0],
                            copy_objective=False)
-
-
-def save_result(result, path):
-    """Write the pyPESTO `Result` `result` to the HDF5 file `path` (replacing a file there) with
-    pyPESTO's own store, `pypesto.store.write_result`: the problem's bounds, names and scales (not
-    its objective, which cannot be stored), every start's optimum (x in fit units, fval = ½‖r‖²),
-    and the profiles and samples where the result has them. Read it back with
-    `pypesto.store.read_result(path, optimize=True, profile=True)`.
-
-    **Returns:** the path, a `pathlib.Path`.
-    """
-    import pathlib
-
-    _import_pypesto()
-    import pypesto.store
-
-    path = pathlib.Path(path)
-    if path.exists():
-        path.unlink()  # pyPESTO's writers add groups to an existing file: start from an empty one
-    pypesto.store.write_result(result, str(path), overwrite=True)
-    return path
 
 
 def _import_pypesto():

@@ -373,6 +373,12 @@ class FitProblem:
             out.append((values, mask, errors, np.full(values.shape, np.nan)))
         return out
 
+    def _observations(self):
+        """(values, mask) of every fitted observable side by side, shaped as `curve_residuals`."""
+        measured = self._measured()
+        return (np.concatenate([v for v, _, _, _ in measured], axis=1),
+                np.concatenate([m for _, m, _, _ in measured], axis=1))
+
     @property
     def reweighted(self):
         """Whether σ depends on the curve it is evaluated at: an error model with a relative part
@@ -416,7 +422,7 @@ class FitProblem:
         """σ at the observations (`sigma_at` of the data), shape as `curve_residuals`: only the
         pilot weights of a fit's global search and first polish, before σ is taken at the model
         (σ at the observation biases a fit with a relative error low)."""
-        return np.asarray(self.sigma_at(jnp.asarray(np.concatenate([v for v, _, _, _ in self._measured()], axis=1))))
+        return np.asarray(self.sigma_at(jnp.asarray(self._observations()[0])))
 
     def curve_residuals(self, onsets, a_grid, t_grid, per_curve=False, sigma=None):
         """Weighted data residuals of each curve, shape (n_curves, n_series·longest curve): the
@@ -429,9 +435,7 @@ class FitProblem:
         recompilation when they change). None: σ at this `a_grid`'s own curve (`model_sigma`),
         likewise not differentiated (`jax.lax.stop_gradient`)."""
         model = self.curve_model(onsets, a_grid, t_grid, per_curve)
-        measured = self._measured()
-        values = jnp.asarray(np.concatenate([v for v, _, _, _ in measured], axis=1))
-        mask = jnp.asarray(np.concatenate([m for _, m, _, _ in measured], axis=1))
+        values, mask = self._observations()
         sigma = jax.lax.stop_gradient(self.sigma_at(model)) if sigma is None else sigma
         return jnp.where(mask, (model - values) / sigma, 0.0)
 
@@ -448,13 +452,11 @@ class FitProblem:
 
     def data_mask(self):
         """Which entries of `residuals` are observations (True) rather than padding or priors."""
-        mask = np.concatenate([m for _, m, _, _ in self._measured()], axis=1).ravel()
-        return np.concatenate([mask, np.zeros(len(self.priors), bool)])
+        return np.concatenate([self._observations()[1].ravel(), np.zeros(len(self.priors), bool)])
 
     def data_sigma(self, sigma=None):
         """σ of the observations, in the order of `residuals`' entries where `data_mask`: of the
         weights `sigma` (shaped as `curve_residuals`; a fit's `Objective.sigma`), by default
         σ at the observations (`observed_sigma`)."""
         sigma = self.observed_sigma() if sigma is None else np.asarray(sigma)
-        mask = np.concatenate([m for _, m, _, _ in self._measured()], axis=1)
-        return sigma.ravel()[mask.ravel()]
+        return sigma.ravel()[self._observations()[1].ravel()]

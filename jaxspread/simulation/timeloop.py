@@ -66,6 +66,7 @@ _MESSAGES = {
     Status.INTERRUPTED: "interrupted",
 }
 
+
 class Defect(enum.IntEnum):
     """Which check a rejected step failed (`Trajectory.fail_check`), at node `Trajectory.fail_node`
     with the value `Trajectory.fail_value`; `Defect(code).describe(node, n, value)` says it in words."""
@@ -255,7 +256,7 @@ class Trajectory(eqx.Module):
     - `status`: a `Status` code (0: reached every save time), `fail_time` (s) where it stopped
       otherwise; for `NONFINITE` and `INVALID_CONTOUR`, what failed in the last try of the step:
       `fail_check` (a `Defect` code), `fail_node` (the node, pole 0) and `fail_value` (the
-      offending coordinate, µm); `steps`: time steps taken (rejected and retried ones included);
+      offending coordinate, µm, or for `Defect.STEP` the step, s); `steps`: time steps taken (rejected and retried ones included);
       `volume_correction`: the largest relative volume correction of one step.
     """
 
@@ -474,7 +475,7 @@ class Stepper:
         status = jnp.where(defect == Defect.NONE, jnp.where(rule_ok, Status.OK, Status.RING_WINDOW),
                            jnp.where(nonfinite, Status.NONFINITE, Status.INVALID_CONTOUR))
         ok = status == Status.OK
-        retry = ((status == Status.NONFINITE) | (status == Status.INVALID_CONTOUR)) & (state.fraction > _MIN_FRACTION)
+        retry = (defect != Defect.NONE) & (state.fraction > _MIN_FRACTION)
         rate = jax.lax.stop_gradient((r3[-1] - r[-1]) / jnp.where(dt > 0, dt, 1.0))
         new_state = State(t, r3, z3, memory, area_trans, jnp.zeros((), int), t, state.steps + 1,
                           jnp.minimum(2.0 * state.fraction, 1.0), rate, state.fail_check, state.fail_node,

@@ -243,9 +243,9 @@ def test_located_profile_ends_match_a_dense_profile_of_a_nonlinear_problem(index
     dense = crossing(grid, 2.0 * (costs - loss) / s2, 3.84)
     direction = cov[:, index] / cov[index, index]
     for side, expected in ((-1.0, dense[0]), (1.0, dense[1])):
-        points, end, opened = locate_end(problem, best, loss, s2, {index: 1.0}, side, best[index] + side * 50.0,
+        points, end, reason = locate_end(problem, best, loss, s2, {index: 1.0}, side, best[index] + side * 50.0,
                                          se, solver, direction)
-        assert not opened and len(points) <= 3
+        assert reason == "closed" and len(points) <= 3
         assert end == pytest.approx(expected, abs=0.02 * se)
 
 

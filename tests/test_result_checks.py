@@ -70,6 +70,55 @@ def test_unconverged_profile_refits_are_continued_to_the_exact_profile():
     assert out.checks == {} and exit_status(out) == 0
 
 
+def test_on_a_rough_loss_refits_are_not_continued():
+    """Where the roughness check failed, a re-fit that ran out of iterations is not continued
+    (its gate lies below the loss's jumps): the same re-fits as above then leave every end
+    unconverged, and the check says why."""
+    problem = _problem()
+    linear = Linear(problem)
+    result = dataclasses.replace(linear.result(problem), covariance_x=None,
+                                 checks={"loss_roughness": "the loss is rough at the optimum (stand-in)"})
+    slow = LevenbergMarquardt(max_iter=1, damping=1e3, ftol=0.0, xtol=0.0)
+    out = Profiles(solver=slow, combinations=False).attach(problem, result, linear, BOX)
+    for name in problem.free:
+        assert out.interval_ends[name] == ("unconverged", "unconverged")
+    assert "the re-fits are not continued" in out.checks["intervals"]
+    assert "loss_roughness" in out.checks and exit_status(out) == 4
+
+
+class Off:
+    """A solver stub that stops beside the re-fit's optimum (0.05 off in fit units), as a stall."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def run(self, objective, x0, state=None, callback=None, progress=True):
+        self.calls += 1
+        y = np.asarray(x0, float) + 0.05
+        r, J = objective.residuals_and_jacobian(y)
+        return y, {"outcome": "stalled", "converged": False, "message": "stalled (stub)", "residuals": r,
+                   "jacobian": J, "iterations": 1, "history": []}
+
+
+@pytest.mark.parametrize("rough", [False, True])
+def test_on_a_rough_loss_an_end_located_at_an_unconverged_refit_is_not_walked_again(rough):
+    """With the Gauss–Newton covariance each end is first located (`locate_end`); its re-fit
+    stalls above the level. On a smooth loss the side is then walked (more re-fits); on a rough
+    one the side ends there, unconverged, one re-fit per end."""
+    problem = _problem()
+    linear = Linear(problem)
+    result = linear.result(problem)
+    if rough:
+        result = dataclasses.replace(result, checks={"loss_roughness": "rough (stand-in)"})
+    solver = Off()
+    out = Profiles(solver=solver, combinations=False).attach(problem, result, linear, BOX)
+    for i, name in enumerate(problem.free):
+        assert out.interval_ends[name] == ("unconverged", "unconverged")
+        lo, hi = np.log(out.intervals[name])
+        assert lo < result.x[i] < hi
+    assert (solver.calls == 2 * problem.n_free) if rough else (solver.calls > 2 * problem.n_free)
+
+
 def test_an_end_that_rests_on_an_unconverged_refit_is_not_established():
     problem = _problem()
     linear = Linear(problem)

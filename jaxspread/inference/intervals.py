@@ -237,7 +237,7 @@ def profile_walk(objective, x_best, loss_best, s2, weights, c_lo, c_hi, step0, s
 
 
 def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver, direction=None,
-               level=LEVEL_95, tol=0.1, max_points=4, report=None, continue_iter=30):
+               level=LEVEL_95, tol=0.1, max_points=4, report=None, continue_iter=30, settle=False):
     """One end of the interval by root finding on √Δχ²(c) = √level (secant steps, warm starts).
 
     The first point is the Gauss–Newton prediction c_best ± √level·se; each next one is the
@@ -246,9 +246,12 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
     conditional mean `direction`. Done once a point's √Δχ² is within `tol` of √level: the end
     is then interpolated (or, a short way, extrapolated) linearly in √Δχ² from the two last
     points; open where the profile stays below the level at `edge`. Returns
-    ([(c, cost, x, ok)], end, open), or None where the profile is not regular (a failed or
-    unconverged re-fit, √Δχ² not rising outwards, no end within `max_points`): then walk it
-    (`walk_side`).
+    ([(c, cost, x, ok)], end, reason) with reason "closed" or "bound" (`END_REASONS`), or None
+    where the profile is not regular (a failed or unconverged re-fit, √Δχ² not rising outwards,
+    no end within `max_points`): then walk it (`walk_side`). With `settle`, an unconverged
+    re-fit above the level ends the side instead, as "unconverged" (not established) at the
+    crossing interpolated from the last two points: on a loss too rough for any re-fit to
+    converge (`Profiles.attach`), a walk would only repeat the re-fits nearer the optimum.
     """
     x_best = np.asarray(x_best, float)
     c_best = float(_weights_vector(weights, x_best.size) @ x_best)
@@ -261,20 +264,22 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         c = edge if at_edge else c
         guess = x1 + (direction * (c - c1) if direction is not None else 0.0)
         cost, x, ok = _refit(objective, weights, c, guess, solver, continue_iter)
-        if not (np.isfinite(cost) and ok):
+        delta = 2.0 * (cost - loss_best) / s2
+        if not (np.isfinite(cost) and (ok or (settle and delta > level))):
             return None
         points.append((c, cost, x, ok))
-        delta = 2.0 * (cost - loss_best) / s2
         if report is not None:
             report(c, cost, delta)
         c2, q2 = c, math.sqrt(max(delta, 0.0))
         if (q2 - q1) * (abs(c2 - c_best) - abs(c1 - c_best)) <= 0:  # not rising outwards: flat, kinked
             return None
         end = c1 + (root - q1) * (c2 - c1) / (q2 - q1)
+        if not ok:
+            return points, end, "unconverged"
         if abs(q2 - root) <= tol:
-            return points, end, False
+            return points, end, "closed"
         if at_edge and q2 < root:
-            return points, edge, True
+            return points, edge, "bound"
         # The next point: the secant's root, moved at most 3× as far out as the current point.
         c1, q1, x1 = c2, q2, x
         c = c2 + float(np.clip(end - c2, -3.0 * abs(c2 - c_best), 3.0 * abs(c2 - c_best)))
@@ -322,7 +327,13 @@ class Profiles:
       2–3 re-fits per end where the profile is regular), and walk (`walk_side`) only where it
       is not; False: walk every side.
     - `continue_iter`: iterations of the one continuation of a re-fit that ran out of them
-      (0: none); a re-fit that still did not converge does not establish an end.
+      (0: none); a re-fit that still did not converge does not establish an end. Not used on a
+      loss whose roughness check failed (`FitResult.checks["loss_roughness"]`, measured by
+      `jaxspread.inference.roughness.Roughness` before the intervals): there χ² departs from a
+      parabola by more than 1 between points 0.05 % apart, ten times the gate (0.1) a re-fit
+      must pass, so more iterations chase the jumps rather than converge (docs/fitting.md, "How
+      smooth the loss is"); nor is an end located at an unconverged re-fit walked again. Such
+      ends are "unconverged", as they would be after the continuation.
     """
 
     level: float = LEVEL_95
@@ -345,8 +356,11 @@ class Profiles:
                     out[name] = ({problem.free.index(f): 1.0 for f in factors}, math.exp, unit)
         return out
 
-    def profile(self, problem, result, objective, box, name, progress=False):
-        """The `Profile` of one target of `targets` within `box` (fit units of the free parameters)."""
+    def profile(self, problem, result, objective, box, name, progress=False, rough=False):
+        """The `Profile` of one target of `targets` within `box` (fit units of the free parameters).
+        `rough`: the loss's roughness check failed (`attach`): re-fits are not continued, and an
+        end located at an unconverged re-fit is not walked again (`locate_end`'s `settle`)."""
+        continue_iter, settle = (0, True) if rough else (self.continue_iter, False)
         weights, to_value, _ = self.targets(problem)[name]
         lo_u, hi_u = np.asarray(box[0]), np.asarray(box[1])
         w = np.zeros(problem.n_free)
@@ -370,14 +384,14 @@ class Profiles:
             located = None
             if self.locate and cov is not None and np.isfinite(se) and se > 0:
                 located = locate_end(objective, x, result.loss, s2, weights, side, edge, se, self.solver,
-                                     direction, self.level, report=report, continue_iter=self.continue_iter)
+                                     direction, self.level, report=report, continue_iter=continue_iter,
+                                     settle=settle)
             if located is None:
                 found, reasons[side] = walk_side(objective, x, result.loss, s2, weights, side, edge, step0,
                                                  self.solver, direction, self.level, self.max_points, report,
-                                                 self.continue_iter)
+                                                 continue_iter)
             else:
-                found, ends[side], is_open = located
-                reasons[side] = "bound" if is_open else "closed"
+                found, ends[side], reasons[side] = located
             points += found
         points.sort(key=lambda p: p[0])
         c = np.asarray([p[0] for p in points])
@@ -409,11 +423,12 @@ class Profiles:
         `RESTART_CHI2` in χ² ("optimum", with the point in `lower_point`: `fit` goes on from it)."""
         intervals, opened, ends, combos, profiles, flags = {}, {}, {}, {}, {}, []
         targets = self.targets(problem)
+        rough = "loss_roughness" in result.checks  # see `continue_iter`
         lowest, lowest_x, problems = result.loss, None, []
         for name, (_, _, unit) in targets.items():
             if progress:
                 print(f"profile likelihood of {name} ...", flush=True)
-            p = self.profile(problem, result, objective, box, name, progress)
+            p = self.profile(problem, result, objective, box, name, progress, rough)
             if p.lowest < lowest:
                 lowest, lowest_x = p.lowest, p.lowest_x
             profiles[name] = {"values": p.values.tolist(), "delta_chi2": p.delta_chi2.tolist(),
@@ -436,6 +451,9 @@ class Profiles:
         checks.pop("optimum", None)
         if problems:
             checks["intervals"] = "not established: " + "; ".join(problems)
+            if rough and self.continue_iter:
+                checks["intervals"] += (" (on this rough loss the re-fits are not continued when they run "
+                                        "out of iterations: see the check loss_roughness)")
         if 2.0 * (result.loss - lowest) > RESTART_CHI2:
             lower = {"loss": float(lowest), "x": np.asarray(lowest_x).tolist()}
             message += (f"; a profile found a lower loss ({lowest:.6g} < {result.loss:.6g}): the fit had not "

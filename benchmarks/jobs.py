@@ -20,8 +20,8 @@ so that a slower JAX release or a slower change is seen.
 
 Usage::
 
-    python benchmarks/jobs.py [--cases demo simulate fit10] [--json PATH] [--update-baseline]
-        [--quick]
+    python benchmarks/jobs.py [--cases demo simulate fit10] [--cold-only] [--json PATH]
+        [--update-baseline] [--quick]
 
 `--quick` (smoke test): `simulate` to 5 s and a 2-cell fit at 8 elements with 2 starts and no
 intervals; not comparable with the baseline, which it never writes.
@@ -90,17 +90,18 @@ def _synthetic(path, quick):
     write_curves(path, curves)
 
 
-def run(cases, quick, log=print):
+def run(cases, quick, log=print, cold_only=False):
     rows = []
+    labels = ("cold",) if cold_only else ("cold", "warm")
     with tempfile.TemporaryDirectory(prefix="jaxspread-jobs-") as tmp:
         tmp = pathlib.Path(tmp)
         if "demo" in cases and not quick:
             cache = tmp / "cache-demo"
-            for label in ("cold", "warm"):
+            for label in labels:
                 rows.append(run_job(f"demo {label}", ["demo"], cache, tmp / f"demo-{label}", log))
         if "simulate" in cases:
             cache, t_end = tmp / "cache-simulate", "5" if quick else "200"
-            for label in ("cold", "warm"):
+            for label in labels:
                 args = ["simulate", "--model", "protrusive", "--t-end", t_end]
                 rows.append(run_job(f"simulate {label}", args, cache, tmp / f"simulate-{label}", log))
         if "fit10" in cases:
@@ -143,10 +144,12 @@ def main(argv=None):
     p.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
     p.add_argument("--json", help="also write the rows as JSON to this path")
     p.add_argument("--quick", action="store_true", help="smoke test (see the module docstring)")
+    p.add_argument("--cold-only", action="store_true",
+                   help="demo and simulate with a cold cache only (a demo run takes tens of minutes)")
     p.add_argument("--update-baseline", action="store_true", help=f"write the figures to {BASELINE.name}")
     args = p.parse_args(argv)
     baseline = json.loads(BASELINE.read_text()) if BASELINE.is_file() and not args.quick else {}
-    rows = compare(run(args.cases, args.quick), baseline)
+    rows = compare(run(args.cases, args.quick, cold_only=args.cold_only), baseline)
     print(table(rows, baseline))
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")

@@ -12,6 +12,9 @@ Two measurements (issues 25 and 26):
    ±`span` (relative) at `spacing`, plotted (`--plot PATH`). Its roughness is the rms deviation of
    χ² = 2·loss from a quartic fitted over the scan, beside the number of interior local minima;
    compare with what the solver's convergence gate resolves (`LevenbergMarquardt.chi2_tol`, 0.1 in χ²).
+   With `--at FIT.json` the scan is about a fit's optimum (the demo's fit.json), and
+   "centre − trend" says whether the optimum sits in a dip narrower than the spacing: χ² at
+   the optimum minus the quartic through the other points.
 
 With `--fixed-step DT` and `--lower-reference fixed` the derivative part isolates what forward
 mode leaves out: the time grid's motion with the parameters (held by `stop_gradient`) and the
@@ -23,7 +26,8 @@ consistent Eq 11's dA_c,trans/dθ (`Protrusion`); with both, AD and small-h diff
 Usage::
 
     python benchmarks/smoothness.py [--part derivative|loss|both] [--shifts 1] [--span 0.05]
-        [--spacing 0.0005] [--params s0,t0,sigma_prot_max] [--bond-width W] [--plot PATH] [--json PATH] [--quick]
+        [--spacing 0.0005] [--params s0,t0,sigma_prot_max] [--bond-width W] [--at FIT.json] [--plot PATH]
+        [--json PATH] [--quick]
 
 The issue's full loss scan (±5 % at 0.05 %, three parameters) is 603 evaluations of 4 × K runs:
 about 25 min per shift on a 2-core CPU; `--quick` is a smoke test (8 elements, 5 points).
@@ -88,8 +92,11 @@ def derivative(n_free, shifts, bond_width=None, steps=(1e-2, 1e-3, 1e-4, 1e-5), 
     return rows, time.perf_counter() - t0
 
 
-def loss_scan(n_free, shifts, span, spacing, names, bond_width=None, quick=False):
-    """The fit's loss along each free parameter (relative offsets), onsets at their best for the start."""
+def loss_scan(n_free, shifts, span, spacing, names, bond_width=None, quick=False, at=None):
+    """The fit's loss along each free parameter (relative offsets), onsets at their best for the
+    start; with `at` (a fit.json of the bundled example at this resolution), about that fit's
+    optimum instead, every unknown but the scanned one at its fitted value and σ at its model
+    (the fit's final weights)."""
     import jax.numpy as jnp
     import numpy as np
 
@@ -104,8 +111,15 @@ def loss_scan(n_free, shifts, span, spacing, names, bond_width=None, quick=False
     problem = FitProblem(load_curves(example_data_path()), model, ("s0", "t0", "sigma_prot_max"),
                          start=Params(mu=model.viscosity), config=_config(n_free), shifts=shifts)
     objective = prepare(problem, scale=1.5)
-    start = MultiStart(starts=1)  # the problem's start, with its best onsets
-    x0 = start.screen(objective, start.design(problem), data_half_rise(problem), progress=False).x[0]
+    if at is None:
+        start = MultiStart(starts=1)  # the problem's start, with its best onsets
+        x0 = start.screen(objective, start.design(problem), data_half_rise(problem), progress=False).x[0]
+    else:
+        saved = json.loads(open(at).read())
+        if len(saved["x"]) != problem.n_free + problem.n_curves:
+            raise SystemExit(f"{at}: not a fit of the bundled example ({len(saved['x'])} unknowns)")
+        x0 = np.asarray(saved["x"], float)
+        objective.sigma = objective.model_sigma(x0)
     n = 2 if quick else int(round(span / spacing))
     offsets = np.linspace(-span, span, 2 * n + 1)
     scans, t0 = {}, time.perf_counter()
@@ -129,7 +143,11 @@ def roughness(offsets, chi2):
     fit = np.polyval(np.polyfit(offsets[ok], chi2[ok], 4), offsets[ok])
     c = chi2[ok]
     minima = int(np.sum((c[1:-1] < c[:-2]) & (c[1:-1] < c[2:])))
-    return {"rms_about_quartic": float(np.sqrt(np.mean((c - fit) ** 2))), "local_minima": minima}
+    # The centre against the quartic through every other point: a narrow dip (or spike) there.
+    others = ok & (np.arange(chi2.size) != chi2.size // 2)
+    centre = chi2[chi2.size // 2] - np.polyval(np.polyfit(offsets[others], chi2[others], 4), offsets[chi2.size // 2])
+    return {"rms_about_quartic": float(np.sqrt(np.mean((c - fit) ** 2))), "local_minima": minima,
+            "centre_minus_trend": float(centre)}
 
 
 def plot(scans, path, title):
@@ -166,6 +184,9 @@ def main(argv=None):
     p.add_argument("--params", default="s0,t0,sigma_prot_max")
     p.add_argument("--plot")
     p.add_argument("--json")
+    p.add_argument("--at", metavar="FIT.json",
+                   help="loss part: scan about this fit's optimum (a fit.json of the bundled example, e.g. "
+                   "the demo's, at --n-free) with σ at its model, instead of about the start")
     p.add_argument("--quick", action="store_true")
     args = p.parse_args(argv)
     n_free = 8 if args.quick else args.n_free
@@ -190,12 +211,13 @@ def main(argv=None):
             print(f"  {label:>22}  {value:10.1f}")
     if args.part in ("loss", "both"):
         names = [n for n in args.params.split(",") if n]
-        scans, wall = loss_scan(n_free, args.shifts, args.span, args.spacing, names, args.bond_width, args.quick)
+        scans, wall = loss_scan(n_free, args.shifts, args.span, args.spacing, names, args.bond_width, args.quick,
+                                args.at)
         out["loss"], out["loss_wall_s"] = scans, wall
         print(f"χ² along each parameter, ±{100 * args.span:g} % at {100 * args.spacing:g} %:")
-        print(f"  {'parameter':<16}{'rms about quartic':>18}{'local minima':>14}")
+        print(f"  {'parameter':<16}{'rms about quartic':>18}{'local minima':>14}{'centre − trend':>16}")
         for name, s in scans.items():
-            print(f"  {name:<16}{s['rms_about_quartic']:18.3g}{s['local_minima']:14d}")
+            print(f"  {name:<16}{s['rms_about_quartic']:18.3g}{s['local_minima']:14d}{s['centre_minus_trend']:16.3g}")
         if args.plot:
             plot(scans, args.plot, f"bundled example, discrete, {n_free} elements, {args.shifts} shift(s)")
     out["load_after"] = os.getloadavg()[0]

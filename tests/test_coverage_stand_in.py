@@ -106,5 +106,7 @@ def test_the_reweighting_reaches_its_fixed_point(monkeypatch, tmp_path):
     assert abs(result.loss - loss["observed"]) > 1e-2 * result.loss  # not σ at the observations
     # fit.json and the table report the rounds and the last change
     save_fit(result, tmp_path / "fit.json")
-    assert load_result(tmp_path / "fit.json").reweighting == result.reweighting
+    back = load_result(tmp_path / "fit.json")
+    assert back.reweighting == result.reweighting
+    assert result.predicted_chi2 >= 0.0 and back.predicted_chi2 == pytest.approx(result.predicted_chi2)
     assert f"σ at the fitted model after {result.reweighting['rounds']} reweighting rounds" in format_result(result)

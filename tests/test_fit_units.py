@@ -160,10 +160,12 @@ def test_levenberg_marquardt_resumes_exactly():
 
 
 def test_jacobian_entries_of_a_failed_perturbed_run_come_from_the_other_side(capsys):
-    """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h."""
+    """A simulation that fails at x + h (NaN in its entries) is replaced by the difference at x − h
+    (forward differences; central ones average the sides that did not fail, as the covariance's)."""
     from jaxspread.inference.objective import Objective
+    from jaxspread.inference.problem import FiniteDifferences
 
-    problem = FitProblem(_curves(), "discrete", ("s0", "t0"))
+    problem = FitProblem(_curves(), "discrete", ("s0", "t0"), jacobian=FiniteDifferences(step=0.03, central=False))
     objective = Objective(problem, [0.0] * problem.n_curves, 100)
     n, p = 6, problem.n_free + problem.n_curves
     forward, backward = np.arange(n * p, dtype=float).reshape(n, p), -np.ones((n, p))

@@ -87,14 +87,14 @@ def test_on_a_rough_loss_refits_are_not_continued():
 
 
 class Off:
-    """A solver stub that stops beside the re-fit's optimum (0.05 off in fit units), as a stall."""
+    """A solver stub that stops beside the re-fit's optimum (`offset` off in fit units), as a stall."""
 
-    def __init__(self):
-        self.calls = 0
+    def __init__(self, offset=0.05):
+        self.calls, self.offset = 0, offset
 
     def run(self, objective, x0, state=None, callback=None, progress=True):
         self.calls += 1
-        y = np.asarray(x0, float) + 0.05
+        y = np.asarray(x0, float) + self.offset
         r, J = objective.residuals_and_jacobian(y)
         return y, {"outcome": "stalled", "converged": False, "message": "stalled (stub)", "residuals": r,
                    "jacobian": J, "iterations": 1, "history": []}
@@ -117,6 +117,27 @@ def test_on_a_rough_loss_an_end_located_at_an_unconverged_refit_is_not_walked_ag
         lo, hi = np.log(out.intervals[name])
         assert lo < result.x[i] < hi
     assert (solver.calls == 2 * problem.n_free) if rough else (solver.calls > 2 * problem.n_free)
+
+
+def test_on_a_rough_loss_the_secant_goes_on_from_an_unconverged_point_below_the_level():
+    """A covariance 4× too small puts the first point at 0.98 SE, below the level: its loss bounds
+    the profile from above, so the end lies further out, and the secant goes on from it. The
+    re-fits stop 0.01 off their optimum (unconverged; their Δχ² too high, the ends a little
+    inside x̂ ± 1.96 SE): each end is found beyond the first point, from at most three re-fits,
+    and marked unconverged."""
+    problem = _problem()
+    linear = Linear(problem)
+    result = linear.result(problem)
+    result = dataclasses.replace(result, covariance_x=result.covariance_x / 4.0,
+                                 checks={"loss_roughness": "rough (stand-in)"})
+    solver = Off(0.01)
+    out = Profiles(solver=solver, combinations=False).attach(problem, result, linear, BOX)
+    for i, name in enumerate(problem.free):
+        se = linear.se(i)
+        lo, hi = np.log(out.intervals[name])
+        assert 1.2 * se < result.x[i] - lo <= Z95 * se and 1.2 * se < hi - result.x[i] <= Z95 * se, (lo, hi, se)
+        assert out.interval_ends[name] == ("unconverged", "unconverged")
+    assert solver.calls <= 3 * 2 * problem.n_free
 
 
 def test_an_end_that_rests_on_an_unconverged_refit_is_not_established():
@@ -570,3 +591,48 @@ def test_a_lower_point_within_the_roughness_is_reported_not_restarted_from(monke
         assert exit_status(result) != 0
     saved = json.loads(json.dumps(result.to_json()))
     assert set(saved["loss_roughness"]) == {"s0", "sigma_prot_max"}
+
+
+def test_prediction_noise_is_what_a_noisy_loss_makes_the_covariance_jacobian_predict():
+    """At the optimum of a linear problem the Gauss–Newton prediction is 0; with independent noise
+    in every evaluation (rms ε in χ², measured here from the evaluations) the prediction from
+    ±h central differences averages `Roughness.prediction_noise`: Monte Carlo over 4000 draws,
+    to 10 % (its sampling error is ≈ 3 %)."""
+    from types import SimpleNamespace
+
+    from jaxspread.inference.problem import FiniteDifferences
+    from jaxspread.inference.roughness import Roughness
+
+    rng = np.random.default_rng(11)
+    n, h, sigma_n = 200, 0.1, 0.02
+    M = rng.standard_normal((n, 2)) * np.array([5.0, 0.5])  # one well, one poorly determined unknown
+    b = M @ np.array([0.3, -0.2]) + rng.standard_normal(n)
+    x = np.linalg.lstsq(M, b, rcond=None)[0]
+
+    def noisy(y):
+        return M @ y - b + sigma_n * rng.standard_normal(n)
+
+    predicted, chi2 = [], []
+    for _ in range(4000):
+        r = noisy(x)
+        J = np.stack([(noisy(x + h * e) - noisy(x - h * e)) / (2 * h) for e in np.eye(2)], axis=1)
+        predicted.append(predicted_chi2(r, J))
+        chi2.append(r @ r)
+    eps = float(np.std(chi2))
+    r0 = M @ x - b
+    s2 = float(r0 @ r0) / (n - 2)
+    problem = SimpleNamespace(jacobian=FiniteDifferences(covariance_step=h), free=("a", "b"), n_free=2)
+    result = SimpleNamespace(covariance_x=s2 * np.linalg.inv(M.T @ M), residual_variance=s2)
+    expected = Roughness().prediction_noise({"a": eps, "b": eps}, problem, result)
+    assert np.mean(predicted) == pytest.approx(expected, rel=0.1)
+
+
+def test_the_roughness_check_says_whether_the_prediction_is_within_the_noise():
+    rough = {"s0": 50.0}
+    from jaxspread.inference.roughness import Roughness
+
+    within = Roughness().check(rough, 9.0, predicted=20.0, noise=10.0)
+    above = Roughness().check(rough, 9.0, predicted=60.0, noise=10.0)
+    assert "within it" in within and "38.4" in within
+    assert "above it" in above and "did not reach" in above
+    assert "Gauss–Newton" not in Roughness().check(rough, 9.0)

@@ -45,7 +45,7 @@ from .problem import FitProblem
 from .reweighting import Reweighting
 from .roughness import Roughness
 from .search import MultiStart, Screening, data_half_rise, search_box
-from .solvers import LevenbergMarquardt
+from .solvers import LevenbergMarquardt, predicted_chi2
 
 __all__ = ["FitResult", "fit", "load_result", "prepare"]
 
@@ -96,6 +96,10 @@ class FitResult:
       "poorly_determined": [{"direction": {name: weight}, "eigenvalue", "se"}]} (`identifiability`).
     - `roughness`: {free parameter: rms deviation of χ² from a parabola at the optimum}
       (`jaxspread.inference.roughness.Roughness`; in fit.json as `loss_roughness`).
+    - `predicted_chi2`: how much a Gauss–Newton step on the covariance Jacobian (central
+      differences, `FiniteDifferences.covariance_step`) would lower χ² at the optimum: ≈ 0 at
+      the optimum of the loss's trend; on a rough loss compared with what the roughness alone
+      makes that Jacobian predict (`Roughness.prediction_noise`, in the check "loss_roughness").
     - `checks`: {check: message} of every check the result failed ("std_errors", "intervals",
       "optimum", "loss_roughness", "reweighting"); empty when it passed them all. The CLI's exit status is 4 when a converged
       fit fails one.
@@ -151,6 +155,7 @@ class FitResult:
     lower_point: dict | None = dataclasses.field(default=None, repr=False)
     roughness: dict = dataclasses.field(default_factory=dict)
     reweighting: dict = dataclasses.field(default_factory=dict)
+    predicted_chi2: float | None = None
 
     def params(self, problem: FitProblem):
         """`Params` of the fit (the problem's fixed values plus the fitted ones)."""
@@ -183,6 +188,7 @@ class FitResult:
             "covariance_one_sided": self.one_sided, "restarts": self.restarts,
             "identifiability": self.identifiability, "lower_point": self.lower_point,
             "loss_roughness": self.roughness, "reweighting": self.reweighting,
+            "predicted_chi2": _json_float(self.predicted_chi2),
         }
 
 
@@ -229,7 +235,7 @@ def load_result(path) -> FitResult:
         interval_ends={k: tuple(v) for k, v in d.get("interval_ends", {}).items()},
         restarts=int(d.get("restarts", 0)), identifiability=d.get("identifiability"),
         checks=d.get("checks", {}), lower_point=d.get("lower_point"), roughness=d.get("loss_roughness", {}),
-        reweighting=d.get("reweighting", {}))
+        reweighting=d.get("reweighting", {}), predicted_chi2=d.get("predicted_chi2"))
 
 
 def prepare(problem: FitProblem, max_steps=None, scale=1.0):
@@ -377,7 +383,8 @@ def _with_roughness(problem, objective, result, roughness, say):
     say("loss roughness at the optimum (χ², rms about a parabola): "
         + ", ".join(f"{n} {'—' if v is None else f'{v:.3g}'}" for n, v in rough.items()), flush=True)
     checks = {k: v for k, v in result.checks.items() if k != "loss_roughness"}
-    message = roughness.check(rough, result.residual_variance)
+    message = roughness.check(rough, result.residual_variance, result.predicted_chi2,
+                              roughness.prediction_noise(rough, problem, result))
     if message is not None:
         checks["loss_roughness"] = message
     return dataclasses.replace(result, roughness=rough, checks=checks)
@@ -510,4 +517,5 @@ def _result(problem, x, info, method, max_steps, wall, sigma=None):
         max_steps=int(max_steps), x=np.asarray(x), outcome=info["outcome"], covariance_x=cov_x,
         std_error_reason=reason, one_sided={names[c]: m for c, m in info.get("one_sided", {}).items()},
         identifiability=identifiability(problem, J, s2), checks=checks,
+        predicted_chi2=predicted_chi2(r, J) if np.all(np.isfinite(J)) and np.all(np.isfinite(r)) else None,
     )

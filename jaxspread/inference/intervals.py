@@ -248,10 +248,15 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
     points; open where the profile stays below the level at `edge`. Returns
     ([(c, cost, x, ok)], end, reason) with reason "closed" or "bound" (`END_REASONS`), or None
     where the profile is not regular (a failed or unconverged re-fit, √Δχ² not rising outwards,
-    no end within `max_points`): then walk it (`walk_side`). With `settle`, an unconverged
-    re-fit above the level ends the side instead, as "unconverged" (not established) at the
-    crossing interpolated from the last two points: on a loss too rough for any re-fit to
-    converge (`Profiles.attach`), a walk would only repeat the re-fits nearer the optimum.
+    no end within `max_points`): then walk it (`walk_side`).
+
+    With `settle` (a loss too rough for a re-fit to converge, `Profiles.attach`), unconverged
+    re-fits are used as they are instead: such a point's loss is an upper bound of the profile
+    there. One above the level ends the side at the crossing interpolated from the last two
+    points; one below it, the secant goes on from it (the end lies further out); at `edge`
+    below the level the end is "bound", established all the same. An end that rests on an
+    unconverged point is "unconverged" (not established). A walk would only repeat such
+    re-fits nearer the optimum.
     """
     x_best = np.asarray(x_best, float)
     c_best = float(_weights_vector(weights, x_best.size) @ x_best)
@@ -264,9 +269,9 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         c = edge if at_edge else c
         guess = x1 + (direction * (c - c1) if direction is not None else 0.0)
         cost, x, ok = _refit(objective, weights, c, guess, solver, continue_iter)
-        delta = 2.0 * (cost - loss_best) / s2
-        if not (np.isfinite(cost) and (ok or (settle and delta > level))):
+        if not (np.isfinite(cost) and (ok or settle)):
             return None
+        delta = 2.0 * (cost - loss_best) / s2
         points.append((c, cost, x, ok))
         if report is not None:
             report(c, cost, delta)
@@ -274,10 +279,9 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
         if (q2 - q1) * (abs(c2 - c_best) - abs(c1 - c_best)) <= 0:  # not rising outwards: flat, kinked
             return None
         end = c1 + (root - q1) * (c2 - c1) / (q2 - q1)
-        if not ok:
-            return points, end, "unconverged"
-        if abs(q2 - root) <= tol:
-            return points, end, "closed"
+        established = all(p[3] for p in points[-2:])  # the two points the end is interpolated from
+        if abs(q2 - root) <= tol or (q2 > root and not ok):
+            return points, end, "closed" if established else "unconverged"
         if at_edge and q2 < root:
             return points, edge, "bound"
         # The next point: the secant's root, moved at most 3× as far out as the current point.

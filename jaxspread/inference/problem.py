@@ -94,23 +94,32 @@ def hermite_interpolate(t0, dt, y, t):
 class FiniteDifferences(eqx.Module):
     """Sensitivities of the simulated curves by finite differences in log units.
 
-    The optimizer uses forward differences of `step`; the covariance uses central differences
-    of `covariance_step`, computed as the mean of the forward differences at +h and −h (the same
-    compiled function, the step being a traced argument). All perturbed parameter sets run in the
-    same `vmap` as the base point. Why differences rather than AD by default: the pathwise AD
-    derivative is exact for the simulated curve, but that curve is rough on scales far below a
-    percent (a ring that bonds or not at the end of spreading moves the plateau by one ring
-    between nearby parameter values), while a difference over a few percent says how a curve
-    moves when a parameter changes by a percent. The uncertainty, which concerns changes of the
-    size of the error bars, is read off a wider, symmetric difference.
+    The optimizer uses differences of `step`, central by default (`central`; False: forward,
+    half the runs); the covariance uses central differences of `covariance_step`. A central
+    difference is the mean of the forward differences at +h and −h (the same compiled
+    function, the step being a traced argument). All perturbed parameter sets run in the same
+    `vmap` as the base point. Why differences rather than AD: the pathwise AD derivative is
+    exact for the simulated curve, but the discrete model's curve is rough on scales far below a
+    percent (the final number of rings bonded is not monotone in the parameters), while a
+    difference over several percent says how a curve moves when a parameter changes by that
+    much. Why ±10 % central rather than a 3 % forward difference (the default before): an error
+    of rms ε in each evaluation of χ² gives a forward difference over h a gradient error of
+    variance ε²/(2h²), a central one ε²/(8h²), 44× less at these steps, while the central
+    difference's truncation error is second order. On the bundled example (ε ≈ 40–60 in χ²)
+    the 3 % secant's Gauss–Newton steps were noise and the fit stalled at a loss 1 % higher
+    (docs/fitting.md, "How smooth the loss is").
     """
 
-    step: float = 0.03
+    step: float = 0.1
     covariance_step: float = 0.1
+    central: bool = True
 
     def steps(self, covariance=False):
-        """The difference steps whose Jacobians are averaged: (h,) or, for the covariance, (+h, −h)."""
-        return (self.covariance_step, -self.covariance_step) if covariance else (self.step,)
+        """The difference steps whose Jacobians are averaged: (h,), or (+h, −h) for the covariance
+        and with `central` (twice the runs; on a rough loss the secant's noise falls with h)."""
+        if covariance:
+            return (self.covariance_step, -self.covariance_step)
+        return (self.step, -self.step) if self.central else (self.step,)
 
     def grid_jacobian(self, objective, u, step):
         """(A, ∂A/∂u) on the grid: the rows run as one batch of `objective.areas` (the base point

@@ -139,7 +139,7 @@ def roughness(offsets, chi2):
 
     ok = np.isfinite(chi2)
     if ok.sum() < 6:
-        return {"rms_about_quartic": float("nan"), "local_minima": 0}
+        return {"rms_about_quartic": float("nan"), "local_minima": 0, "centre_minus_trend": float("nan")}
     fit = np.polyval(np.polyfit(offsets[ok], chi2[ok], 4), offsets[ok])
     c = chi2[ok]
     minima = int(np.sum((c[1:-1] < c[:-2]) & (c[1:-1] < c[2:])))

@@ -246,7 +246,8 @@ def locate_end(objective, x_best, loss_best, s2, weights, side, edge, se, solver
     conditional mean `direction`. Done once a point's √Δχ² is within `tol` of √level: the end
     is then interpolated (or, a short way, extrapolated) linearly in √Δχ² from the two last
     points; open where the profile stays below the level at `edge`. Returns
-    ([(c, cost, x, ok)], end, reason) with reason "closed" or "bound" (`END_REASONS`), or None
+    ([(c, cost, x, ok)], end, reason) with reason "closed", "bound" or, with `settle`,
+    "unconverged" (`END_REASONS`), or None
     where the profile is not regular (a failed or unconverged re-fit, √Δχ² not rising outwards,
     no end within `max_points`): then walk it (`walk_side`).
 

@@ -102,12 +102,11 @@ class FiniteDifferences(eqx.Module):
     exact for the simulated curve, but the discrete model's curve is rough on scales far below a
     percent (the final number of rings bonded is not monotone in the parameters), while a
     difference over several percent says how a curve moves when a parameter changes by that
-    much. Why ±10 % central rather than a 3 % forward difference (the default before): an error
-    of rms ε in each evaluation of χ² gives a forward difference over h a gradient error of
-    variance ε²/(2h²), a central one ε²/(8h²), 44× less at these steps, while the central
-    difference's truncation error is second order. On the bundled example (ε ≈ 40–60 in χ²)
-    the 3 % secant's Gauss–Newton steps were noise and the fit stalled at a loss 1 % higher
-    (docs/fitting.md, "How smooth the loss is").
+    much. Why ±10 % central rather than a few percent forward: an error of rms ε in each
+    evaluation of χ² gives a forward difference over h a gradient error of variance ε²/(2h²),
+    a central one ε²/(8h²), while the central difference's truncation error is second order;
+    on a rough loss a narrow forward secant's Gauss–Newton steps are noise (docs/fitting.md,
+    "How smooth the loss is").
     """
 
     step: float = 0.1

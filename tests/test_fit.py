@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, fit, write_curves
+from jaxspread.inference import Curve, CurveSet, ErrorModel, FitProblem, MultiStart, Profiles, fit, write_curves
 from jaxspread import Config, Params, get_model, make_simulator
 from jaxspread.app.main import main
 
@@ -86,10 +86,16 @@ def test_global_search_reaches_the_loss_of_the_fit_from_the_truth(recovery, synt
 def test_intervals_hold_the_fit_and_s0_sigma_are_recovered(recovery):
     _, _, result = recovery
     assert result.outcome in ("converged", "stalled"), result.message
+    # Profiles where the loss's roughness allows them (`Profiles.max_roughness`), else each
+    # interval is the Gauss–Newton one of the loss's trend, and the check says why.
+    trend = max(result.roughness.values()) / result.residual_variance > Profiles().max_roughness
     for name in TRUTH:
         lo, hi = result.intervals[name]
         assert lo < result.values[name] < hi, (name, lo, hi)
-        assert name in result.profiles and len(result.profiles[name]["values"]) >= 3
+        if trend:
+            assert result.interval_ends[name] == ("rough", "rough") and "too rough" in result.checks["intervals"]
+        else:
+            assert name in result.profiles and len(result.profiles[name]["values"]) >= 3
     combo = result.combinations["s0*sigma_prot_max"]
     assert combo["interval"][0] < combo["value"] < combo["interval"][1]
     for name in ("s0", "sigma_prot_max"):

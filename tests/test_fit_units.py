@@ -149,6 +149,32 @@ def test_levenberg_marquardt_reports_a_stall_not_convergence():
     assert info["message"].startswith("stalled: no step lowers the loss")
 
 
+def test_levenberg_marquardt_does_not_simulate_steps_damped_below_ftol():
+    """At the kink every step is rejected; after the first, a step whose linear-model decrease is
+    below ftol·cost would end the run by `ftol` even if accepted, so it is not evaluated. With
+    r = (1 + 3|x|)·(1, 1), g = 6, H = 18 and Marquardt's scale 18, the step at damping λ is
+    −1/(3(1 + λ)) and its model decrease 2/(1 + λ) − 1/(1 + λ)²; ftol = 0.1 of the cost 1."""
+
+    class Kinked:
+        calls = 0
+
+        def residuals(self, x):
+            self.calls += 1
+            return np.array([1.0 + 3.0 * abs(x[0])] * 2)
+
+        def residuals_and_jacobian(self, x):
+            return np.array([1.0 + 3.0 * abs(x[0])] * 2), np.array([[3.0], [3.0]])
+
+    lams = 1e-3 * 4.0 ** np.arange(12)
+    model = 2.0 / (1 + lams) - 1.0 / (1 + lams) ** 2
+    expected = 1 + int(np.sum(model[1:] > 0.1))  # the first step always, then those above ftol·cost
+    assert 1 < expected < 12
+    objective = Kinked()
+    x, info = LevenbergMarquardt(ftol=0.1).run(objective, np.zeros(1), progress=False)
+    assert objective.calls == expected and info["outcome"] == "stalled"
+    assert "damped further" in info["message"]
+
+
 def test_levenberg_marquardt_resumes_exactly():
     problem = Rise()
     x0 = np.log([2.0, 5.0])
@@ -369,3 +395,41 @@ def test_the_weights_are_sigma_at_the_model_held_fixed():
     assert not FitProblem(_curves(), "protrusive", ("s0",), errors=ErrorModel(1.5, 0.0)).reweighted
     own = CurveSet(tuple(Curve(c.cell_id, c.density, c.t, c.area, sigma=np.full(c.t.size, 2.0)) for c in _curves()))
     assert not FitProblem(own, "protrusive", ("s0",), errors=errors).reweighted
+
+
+def test_a_central_jacobian_runs_its_perturbed_sets_only_and_the_covariance_reuses_the_last(monkeypatch):
+    """Each central-difference Jacobian runs 2 batches of the p perturbed sets (the base point
+    cancels from the difference; it is the solver's last accepted trial, remembered), and the
+    covariance Jacobian at the solver's optimum (the same ±10 % steps) runs nothing: every
+    simulated set is counted at the compiled program's call."""
+    import jaxspread.inference.problem as problem_module
+    from jaxspread.inference.example import ClosedForm, closed_form_area
+    from jaxspread.inference.fitter import prepare
+
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
+    t = np.arange(0.0, 80.0, 2.0)
+    data = CurveSet(tuple(Curve(f"c{int(rho)}", rho, t + 5.0, np.asarray(closed_form_area(0.7, 3200.0, rho, t)))
+                          for rho in (300.0, 3000.0)))
+    problem = FitProblem(data, "protrusive", ("s0", "sigma_prot_max"), start=Params(s0=0.8, sigma_prot_max=3500.0))
+    objective = prepare(problem)
+    runs = []
+    program = objective.program
+
+    def counted(name, build, grow=True, reverse=False):
+        call = program(name, build, grow, reverse)
+        return lambda *args: (runs.append(int(np.shape(args[0])[0])), call(*args))[1]
+
+    objective.program = counted
+    x0 = problem.pack(problem.start, [4.0, 4.0])
+    trials = []
+    many = objective.residuals_many
+    objective.residuals_many = lambda X: (trials.append(len(np.atleast_2d(X))), many(X))[1]
+    x, info = LevenbergMarquardt().run(objective, x0, progress=False)
+    assert info["outcome"] == "converged", info["message"]
+    p = problem.n_free
+    jacobians = info["iterations"] + 1
+    assert objective.batch == p and runs.count(p) == 2 * jacobians
+    assert runs.count(1) == 1 + sum(trials)  # the start's base point, then one run per trial step
+    n_runs = len(runs)
+    r, J = objective.covariance_jacobian(x)
+    assert len(runs) == n_runs and np.array_equal(J, info["jacobian"]) and np.array_equal(r, info["residuals"])

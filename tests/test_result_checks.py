@@ -140,6 +140,56 @@ def test_on_a_rough_loss_the_secant_goes_on_from_an_unconverged_point_below_the_
     assert solver.calls <= 3 * 2 * problem.n_free
 
 
+class Counts:
+    """A solver stub that counts its runs and stops where it starts."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def run(self, objective, x0, state=None, callback=None, progress=True):
+        self.calls += 1
+        r, J = objective.residuals_and_jacobian(np.asarray(x0, float))
+        return np.asarray(x0, float), {"outcome": "stalled", "converged": False, "message": "stub",
+                                       "residuals": r, "jacobian": J, "iterations": 0, "history": []}
+
+
+@pytest.mark.parametrize("scale", [0.5, 2.0])
+def test_on_a_loss_rougher_than_the_level_the_intervals_are_the_trend_s_gauss_newton_ones(scale, tmp_path):
+    """A roughness of `scale`·s² (Δχ² units): at 0.5 the profiles run (re-fits), at 2.0, above
+    `Profiles.max_roughness` = 1, none runs and each interval is x̂ ± 1.96 SE of least squares
+    (computed here from M, not by the code under test), its ends "rough", the check saying why;
+    the combination's SE is √(aᵀΣa) with a = (1, 1)."""
+    problem = _problem()
+    linear = Linear(problem)
+    result = linear.result(problem)
+    s2 = result.residual_variance
+    result = dataclasses.replace(result, roughness={"s0": scale * s2, "sigma_prot_max": 0.1},
+                                 checks={"loss_roughness": "rough (stand-in)"})
+    solver = Counts()
+    out = Profiles(solver=solver).attach(problem, result, linear, BOX)
+    if scale < 1.0:
+        assert solver.calls > 0 and out.profiles and "rough" not in out.interval_ends["s0"]
+        return
+    assert solver.calls == 0 and out.profiles == {} and out.lower_point is None
+    for i, name in enumerate(problem.free):
+        se = linear.se(i)
+        assert np.log(out.intervals[name]) == pytest.approx([result.x[i] - Z95 * se, result.x[i] + Z95 * se],
+                                                           rel=1e-9)
+        assert out.interval_ends[name] == ("rough", "rough")
+    cov = s2 * np.linalg.inv(linear.M.T @ linear.M)
+    se_c = math.sqrt(cov[0, 0] + 2 * cov[0, 1] + cov[1, 1])
+    combo = out.combinations["s0*sigma_prot_max"]
+    assert np.log(combo["interval"]) == pytest.approx(result.x[0] + result.x[1] + Z95 * np.array([-se_c, se_c]),
+                                                      rel=1e-9)
+    assert combo["ends"] == ["rough", "rough"]
+    assert "too rough for profiles" in out.checks["intervals"] and "loss_roughness" in out.checks
+    table = format_result(out)
+    assert "Gauss–Newton" in table and "(g)" in table and exit_status(out) == 4
+    (tmp_path / "fit.json").write_text(json.dumps(out.to_json()))
+    saved = load_result(tmp_path / "fit.json")
+    assert saved.interval_ends["s0"] == ("rough", "rough") and saved.profiles == {}
+
+
 def test_an_end_that_rests_on_an_unconverged_refit_is_not_established():
     problem = _problem()
     linear = Linear(problem)

@@ -280,7 +280,9 @@ def format_result(result, truth=None):
     """The fit as a table: value, 95 % profile interval (first: the uncertainty to read), the
     Gauss–Newton standard error (`!` where it disagrees with the profile by more than 2×)."""
     has = bool(result.intervals)
-    head = f"{'parameter':>18} {'value':>11}" + (f" {'95 % interval (profile)':>26}" if has else "")
+    ends = {e for pair in result.interval_ends.values() for e in pair}
+    kind = "Gauss–Newton" if ends == {"rough"} else "profile"
+    head = f"{'parameter':>18} {'value':>11}" + (f" {f'95 % interval ({kind})':>26}" if has else "")
     lines = [head + f" {'std error':>11}" + (f" {'true':>10}" if truth else "")]
     for n in result.names:
         row = f"{n:>18} {result.values[n]:11.5g}"
@@ -295,12 +297,16 @@ def format_result(result, truth=None):
         row = f"{n:>18} {c['value']:11.5g} {interval_text(*c['interval'], c['open'], c.get('ends')):>26}"
         lines.append(row + f" {'':11} {c['unit']} (the identifiable combination)")
     if has:
-        lines.append("intervals: Δχ² ≤ 3.84 on the profile likelihood; < or > marks an end open to the search box"
-                     + ("; ! the standard error disagrees with the profile by more than 2×" if result.std_error_flags
-                        else ""))
-        if any(e not in ("closed", "bound") for ends in result.interval_ends.values() for e in ends):
+        if kind == "profile":
+            lines.append("intervals: Δχ² ≤ 3.84 on the profile likelihood; < or > marks an end open to the search box"
+                         + ("; ! the standard error disagrees with the profile by more than 2×"
+                            if result.std_error_flags else ""))
+        if ends & {"points", "failed", "unconverged"}:
             lines.append("ends not established: (p) the walk ran out of points below the level, (f) a re-fit's "
                          "simulation failed, (u) the re-fit that crossed the level did not converge")
+        if "rough" in ends:
+            lines.append("(g) ±1.96 standard errors of the loss's trend (Gauss–Newton, central differences of "
+                         "±10 %): the loss is too rough at the optimum for a profile (check intervals)")
     if result.std_error_reason:
         lines.append(f"std errors n/a: {result.std_error_reason}")
     if result.one_sided:

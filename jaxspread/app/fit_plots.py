@@ -23,7 +23,7 @@ __all__ = ["axis_label", "fit_title", "fitted_curves", "interval_text", "plot_fi
 
 
 # How a table or title marks an interval end that is not closed (`jaxspread.inference.intervals.END_REASONS`).
-END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)"}
+END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)", "rough": "(g)"}
 
 
 def interval_text(lo, hi, opened, ends=None):
@@ -66,7 +66,9 @@ def fit_title(problem, result):
             text += " (no profile interval)"
         parts.append(text)
     lines = [", ".join(parts[k:k + 2]) for k in range(0, len(parts), 2)]
-    head = f"{problem.model.name}" + (": 95 % profile intervals" if result.intervals else "")
+    rough = {e for pair in result.interval_ends.values() for e in pair} == {"rough"}
+    kind = "Gauss–Newton intervals of the loss's trend (g: too rough for a profile)" if rough else "profile intervals"
+    head = f"{problem.model.name}" + (f": 95 % {kind}" if result.intervals else "")
     if result.outcome != "converged":
         head = f"NOT CONVERGED ({result.outcome}): {result.message}\n{head}"
     return "\n".join([head, *lines])

@@ -21,7 +21,9 @@ Steps:
    the local solver goes on from there and the intervals are redone (`fit`'s `restarts`), so
    a reported value lies inside its own interval. Before the intervals, how rough the loss is
    at the optimum (`jaxspread.inference.roughness.Roughness`): on a loss rougher than the intervals'
-   resolution a profile's lower point within that roughness is reported, not restarted from.
+   resolution a profile's lower point within that roughness is reported, not restarted from,
+   and where the roughness exceeds s² (`Profiles.max_roughness`) no profile runs: each interval
+   is the Gauss–Newton one of the loss's trend.
 
 A result that fails one of these checks lists it in `FitResult.checks`.
 
@@ -89,7 +91,9 @@ class FitResult:
     - `interval_ends`: {name: (lo, hi)} why each end is where it is: "closed" (Δχ² crossed the
       level), "bound" (open to the search box), "points" (the walk ran out of points before
       the level), "failed" (a re-fit's simulation failed), "unconverged" (the re-fit that
-      crossed the level did not converge): only the first two are established.
+      crossed the level did not converge), "rough" (the Gauss–Newton interval of the loss's
+      trend, on a loss too rough for a profile: `Profiles.max_roughness`): only the first two
+      are established.
     - `restarts`: how often the fit went on from a lower point that a profile found (`fit`).
     - `identifiability`: the Gauss–Newton Fisher matrix F = JᵀJ of the free parameters (fit
       units, onsets marginalised) at the optimum: {"eigenvalues", "condition",

@@ -17,7 +17,9 @@ Each point is a re-fit; only a converged one (or one whose remaining Gauss–New
 below the solver's tolerance) may define the profile: one that ran out of iterations is
 continued (`Profiles.continue_iter`), and an end whose crossing rests on a re-fit that still did
 not converge is "unconverged", not established. Every end says why it is where it is
-(`Profile.ends`: "closed", "bound", "points", "failed", "unconverged").
+(`Profile.ends`: "closed", "bound", "points", "failed", "unconverged"). On a loss rougher than
+the level itself (`Profiles.max_roughness`) no profile runs: each interval is the Gauss–Newton
+one of the loss's trend, its ends "rough".
 - `Profiles`: the strategy `jaxspread.inference.fit` uses by default: every free parameter and the
   identifiable combination s0·σ_prot,max (the protrusive force per unit length of contact line,
   µm·Pa = µN/m, which the paper holds fixed in Fig 5D).
@@ -45,7 +47,8 @@ RESTART_CHI2 = 0.1  # a profile point this much lower in χ² = 2·loss than the
 # Why an interval's end is where it is; only the first two are established.
 END_REASONS = {"closed": "Δχ² crossed the level", "bound": "open to the search box",
                "points": "the walk ran out of points below the level", "failed": "a re-fit's simulation failed",
-               "unconverged": "the re-fit that crossed the level did not converge"}
+               "unconverged": "the re-fit that crossed the level did not converge",
+               "rough": "the loss is too rough for a profile: the Gauss–Newton interval of its trend"}
 ESTABLISHED = ("closed", "bound")
 # Identifiable combinations, as products of free parameters: name → (factors, unit).
 COMBINATIONS = {"s0*sigma_prot_max": (("s0", "sigma_prot_max"), "µN/m")}
@@ -331,6 +334,15 @@ class Profiles:
     - `locate`: find each end by root finding from the Gauss–Newton prediction (`locate_end`:
       2–3 re-fits per end where the profile is regular), and walk (`walk_side`) only where it
       is not; False: walk every side.
+    - `max_roughness`: the largest roughness of the loss at the optimum (`FitResult.roughness`,
+      the rms of χ² about a parabola, `jaxspread.inference.roughness.Roughness`), in units of
+      the residual variance s² (so in units of Δχ²), at which the intervals are profiles. A
+      profile point's Δχ² carries an error of about that size, and Δχ² rises at the end by
+      2√level per standard error, so an end is located to about roughness/(s²·2√3.84) SE: ¼ SE
+      at 1. Above it (the bundled example: 6.9) each interval is the Gauss–Newton one,
+      c ± √level·SE in fit units from the covariance Jacobian, whose ±10 % central differences
+      average over the roughness: the curvature of the loss's trend. Such ends are "rough"
+      (not established), and no re-fit runs. None: always profile.
     - `continue_iter`: iterations of the one continuation of a re-fit that ran out of them
       (0: none); a re-fit that still did not converge does not establish an end. Not used on a
       loss whose roughness check failed (`FitResult.checks["loss_roughness"]`, measured by
@@ -347,6 +359,7 @@ class Profiles:
     solver: LevenbergMarquardt = LevenbergMarquardt(max_iter=6)
     names: tuple | None = None
     locate: bool = True
+    max_roughness: float | None = 1.0
     continue_iter: int = 30
 
     def targets(self, problem):
@@ -426,6 +439,9 @@ class Profiles:
         `std_error_flags`, and their checks: an end that is not established, a value outside its
         own interval ("intervals"), and a profile point below the fit's loss by more than
         `RESTART_CHI2` in χ² ("optimum", with the point in `lower_point`: `fit` goes on from it)."""
+        scale = self.roughness_scale(result)
+        if scale is not None and scale > self.max_roughness:
+            return self.trend_intervals(problem, result, scale)
         intervals, opened, ends, combos, profiles, flags = {}, {}, {}, {}, {}, []
         targets = self.targets(problem)
         rough = "loss_roughness" in result.checks  # see `continue_iter`
@@ -467,6 +483,41 @@ class Profiles:
         return dataclasses.replace(result, intervals=intervals, intervals_open=opened, interval_ends=ends,
                                    combinations=combos, profiles=profiles, std_error_flags=tuple(flags),
                                    message=message, checks=checks, lower_point=lower)
+
+
+    def roughness_scale(self, result):
+        """The loss's worst roughness at the optimum over s² (Δχ² units), or None where no
+        profile can be replaced: no roughness measured, no covariance, or `max_roughness` None."""
+        rough = [v for v in (result.roughness or {}).values() if v is not None]
+        if self.max_roughness is None or not rough or result.covariance_x is None or not result.residual_variance > 0:
+            return None
+        return max(rough) / result.residual_variance
+
+    def trend_intervals(self, problem, result, scale):
+        """`result` with the Gauss–Newton interval of every target (`max_roughness`): c ± √level·SE
+        in fit units, SE² = aᵀΣa from the covariance Σ of `result.covariance_x`; ends "rough",
+        the check "intervals" saying why; no profiles, no re-fits."""
+        x, cov, root = np.asarray(result.x, float), np.asarray(result.covariance_x), math.sqrt(self.level)
+        intervals, opened, ends, combos = {}, {}, {}, {}
+        for name, (weights, to_value, unit) in self.targets(problem).items():
+            w = _weights_vector(weights, x.size)
+            c, se = float(w @ x), math.sqrt(max(float(w @ cov @ w), 0.0))
+            interval = (to_value(c - root * se), to_value(c + root * se))
+            if unit is None:
+                intervals[name], opened[name], ends[name] = interval, (False, False), ("rough", "rough")
+            else:
+                value = math.prod(result.values[f] for f in COMBINATIONS[name][0])
+                combos[name] = {"value": value, "interval": list(interval), "open": [False, False],
+                                "ends": ["rough", "rough"], "unit": unit}
+        checks = {k: v for k, v in result.checks.items() if k not in ("intervals", "optimum")}
+        checks["intervals"] = (
+            f"not established: the loss is too rough for profiles (its roughness at the optimum is {scale:.3g} "
+            f"in Δχ², above {self.max_roughness:g}: a profile's ends would be uncertain by about "
+            f"{scale / (2.0 * root):.2g} standard errors), so each interval is the Gauss–Newton one of the "
+            f"loss's trend, ±{root:.3g} standard errors from the covariance Jacobian's central differences")
+        return dataclasses.replace(result, intervals=intervals, intervals_open=opened, interval_ends=ends,
+                                   combinations=combos, profiles={}, std_error_flags=(), checks=checks,
+                                   lower_point=None)
 
 
 def _disagrees(value, se, interval, opened, factor=2.0):

@@ -7,6 +7,7 @@ it sits below all of them, so none of them imports another to reach it.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import time
 
@@ -20,6 +21,8 @@ from .problem import FitProblem
 
 __all__ = ["Objective"]
 
+MEMORY = 16  # batches of simulated areas an `Objective` remembers (`Objective.areas`)
+
 
 class Objective:
     """Residuals, Jacobian, cost and gradient of a `FitProblem` (jit-compiled, budget managed).
@@ -27,8 +30,12 @@ class Objective:
     `onsets` fixes the simulated time grid (`FitProblem.grid`: it covers every curve for these
     onsets; pass the earliest onsets of several starts to cover them all); `max_steps` is the
     scan length of the batched simulator, doubled (and recompiled) whenever a call exhausts it.
-    `areas(U)` simulates m parameter sets at once (one batch, one compiled program per m: the
-    Jacobian's p + 1 rows and the global search's chunks of p + 1 starts share it).
+    `areas(U)` simulates m parameter sets at once (in batches of p, the free parameters: one
+    compiled program that the finite-difference Jacobian's p perturbed sets per step, the global
+    search's starts and the roughness scan share; a single set has its own). It remembers the
+    last `MEMORY` batches it ran (identical inputs at the same budget give identical outputs):
+    the Jacobian's base point is the solver's last accepted trial, and the covariance Jacobian
+    at the optimum is the solver's last Jacobian.
 
     `sigma` holds the weights: the σ of every data entry (`FitProblem.curve_residuals`' shape),
     data to every residual, Jacobian, cost and gradient, passed to the compiled programs as an
@@ -43,8 +50,9 @@ class Objective:
         self.t_grid = jnp.asarray(problem.grid(onsets))
         self.max_steps = int(max_steps)
         self.max_step = np.concatenate([np.full(problem.n_free, 0.3), np.full(problem.n_curves, 10.0)])
-        self.batch = problem.n_free + 1
+        self.batch = problem.n_free
         self._programs, self._compiled = {}, {}
+        self._memory = collections.OrderedDict()  # (budget, shape, bytes) → (areas, status, steps)
         self.compile_seconds = self.run_seconds = 0.0  # of the simulator programs (`program`)
         self.one_sided = {}  # of the last covariance Jacobian (`residuals_and_jacobian`)
         self.sigma = jnp.asarray(problem.observed_sigma())
@@ -112,23 +120,45 @@ class Objective:
         """Simulated grids (m, n_series·n_densities, n_grid) of m sets of the free parameters (fit
         units; rows as in `FitProblem.simulator`).
 
-        Several sets run in batches of `batch` (= p + 1, the finite-difference Jacobian's rows, the
-        last batch padded), so one compiled program serves the search and the Jacobians; a single
-        set (a trial step) has its own. With `grow=False`:
+        Several sets run in batches of `batch` (= p, the finite-difference Jacobian's perturbed
+        sets of one step, the last batch padded), so one compiled program serves the search and
+        the Jacobians; a single set (a trial step, a Jacobian's base point) has its own. A batch
+        run in the last `MEMORY` calls at the same budget is not run again. With `grow=False`:
         (areas, status, steps), the last two per set and run (m, n_densities·shifts), at this
-        budget whatever the runs needed.
+        budget whatever the runs needed (not remembered).
         """
         U = np.atleast_2d(np.asarray(U, float))
         m = U.shape[0]
         b = 1 if m == 1 else self.batch  # one set alone: its own (cheaper) program
         padded = np.concatenate([U, np.repeat(U[-1:], (-m) % b, axis=0)])
         run = self.program("areas", jax.jit, grow)
-        outs = [run(jnp.asarray(padded[k:k + b])) for k in range(0, padded.shape[0], b)]
-        if grow:
-            return jnp.concatenate(outs)[:m]
-        per_set = [np.concatenate([np.asarray(o[j]).reshape(b, -1) for o in outs])[:m] for j in (1, 2)]
-        return (np.concatenate([np.asarray(o[0]) for o in outs])[:m], *per_set)
+        if not grow:
+            outs = [run(jnp.asarray(padded[k:k + b])) for k in range(0, padded.shape[0], b)]
+            per_set = [np.concatenate([np.asarray(o[j]).reshape(b, -1) for o in outs])[:m] for j in (1, 2)]
+            return (np.concatenate([np.asarray(o[0]) for o in outs])[:m], *per_set)
+        outs, status = [], []
+        for k in range(0, padded.shape[0], b):
+            out = self._remembered(run, np.ascontiguousarray(padded[k:k + b]))
+            outs.append(out)
+            status.append(self.status)
+        self.status = np.concatenate([np.ravel(s_) for s_ in status])
+        return jnp.concatenate(outs)[:m]
 
+    def _remembered(self, run, chunk):
+        """`run(chunk)` (a grown `program`), or its result if the same chunk ran at this budget
+        among the last `MEMORY`; sets `status` and `steps` to that run's."""
+        key = (self.max_steps, chunk.shape, chunk.tobytes())
+        hit = self._memory.get(key)
+        if hit is None:
+            out = run(jnp.asarray(chunk))
+            hit = (out, self.status, self.steps)
+            self._memory[(self.max_steps,) + key[1:]] = hit  # the budget it ran at (it may have grown)
+            while len(self._memory) > MEMORY:
+                self._memory.popitem(last=False)
+        else:
+            self._memory.move_to_end(key)
+        self.status, self.steps = hit[1], hit[2]
+        return hit[0]
     def residuals_many(self, X):
         """Residuals of several unknown vectors (k, n) at once: one batched simulation per `batch`."""
         X = jnp.atleast_2d(jnp.asarray(X, float))

@@ -97,8 +97,8 @@ class FiniteDifferences(eqx.Module):
     The optimizer uses differences of `step`, central by default (`central`; False: forward,
     half the runs); the covariance uses central differences of `covariance_step`. A central
     difference is the mean of the forward differences at +h and −h (the same compiled
-    function, the step being a traced argument). All perturbed parameter sets run in the same
-    `vmap` as the base point. Why differences rather than AD: the pathwise AD derivative is
+    function, the step being a traced argument); each step's p perturbed sets run in one `vmap`
+    (`grid_jacobian`). Why differences rather than AD: the pathwise AD derivative is
     exact for the simulated curve, but the discrete model's curve is rough on scales far below a
     percent (the final number of rings bonded is not monotone in the parameters), while a
     difference over several percent says how a curve moves when a parameter changes by that
@@ -121,16 +121,24 @@ class FiniteDifferences(eqx.Module):
         return (self.step, -self.step) if self.central else (self.step,)
 
     def grid_jacobian(self, objective, u, step):
-        """(A, ∂A/∂u) on the grid: the rows run as one batch of `objective.areas` (the base point
-        in the same batch as its perturbations, so that each difference compares runs of one
-        program: runs of two programs differ by rounding that the time loop amplifies to ~1e-4
-        of the area, 0.3 % of a derivative over a 3 % step)."""
-        a_rows = objective.areas(self.rows(u, step))
-        return a_rows[0], self.differences(a_rows, step)
+        """(A, ∂A/∂u) on the grid: the forward difference over `step` (±) of the p sets u + step·e_k,
+        one batch of `objective.areas`, from the base point u, run alone (the single-set program
+        of the solver's trial steps, so usually remembered from the last one).
+
+        The base is not in the batch: the central difference, the mean of the differences at +h
+        and −h, does not involve it (it cancels), so each Jacobian step costs p runs, not p + 1.
+        It enters where a run failed on one side (that entry is then the other side's one-sided
+        difference) and in a forward difference (`central=False`): those compare runs of two
+        programs, which differ by rounding that the time loop amplifies to ~1e-4 of the area,
+        ~0.1 % of a derivative over a 10 % step."""
+        base = objective.areas(u[None])[0]
+        a_rows = objective.areas(u[None] + step * jnp.eye(u.shape[-1]))
+        return base, jnp.moveaxis((a_rows - base[None]) / step, 0, -1)
 
     def rows(self, u, step):
-        """The simulated parameter sets: u and u + step·e_k (fit units), shape (p + 1, …, p);
-        `u` may hold several sets (…, p), each perturbed alike."""
+        """The parameter sets of a difference with its base in the same batch: u and u + step·e_k
+        (fit units), shape (p + 1, …, p); `u` may hold several sets (…, p), each perturbed alike
+        (the random-effects objective's cells)."""
         p = u.shape[-1]
         offsets = jnp.concatenate([jnp.zeros((1, p)), step * jnp.eye(p)])
         return u[None] + offsets.reshape((p + 1,) + (1,) * (u.ndim - 1) + (p,))

@@ -69,7 +69,10 @@ class LevenbergMarquardt:
     - `"stalled"`: no damped step lowers the loss (or steps stop making progress: an accepted
       step lowers the cost by less than `ftol`·cost, or moves every component by less than
       `xtol`) while the gradient is not small: a local minimum of a rough loss, a ridge, or a
-      kink. Never reported as converged.
+      kink. Never reported as converged. After a rejected step, one damped so far that the
+      linear model predicts a decrease below `ftol`·cost is not tried (accepted, it would stop
+      the run by that rule): on a rough loss each stall would otherwise cost up to 12
+      simulations of ever smaller steps.
     - `"max_iter"`: `max_iter` Jacobians evaluated without either.
     - `"failed"`: the simulation fails at the current point or at its perturbations.
 
@@ -123,10 +126,15 @@ class LevenbergMarquardt:
             iteration += 1
             g, H = J.T @ r, J.T @ J
             scale = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))
-            accepted = False
-            for _ in range(max(12 // width, 3)):
+            accepted, futile = False, False
+            for attempt in range(max(12 // width, 3)):
                 lams = lam * 4.0 ** np.arange(width)
                 trials = [self._step(H, g, scale, lam_j, getattr(objective, "max_step", None)) for lam_j in lams]
+                # After a rejected step: one damped so far that its model decrease is below ftol·cost
+                # would, if accepted, end the run by `ftol` anyway; it is not simulated.
+                if attempt and max(-(g @ d) - 0.5 * (d @ H @ d) for d in trials) <= self.ftol * cost:
+                    futile = True
+                    break
                 costs = [0.5 * float(r_j @ r_j) if np.all(np.isfinite(r_j)) else np.inf
                          for r_j in _residuals(objective, x + np.stack(trials))]
                 j = int(np.argmin(costs))
@@ -138,6 +146,8 @@ class LevenbergMarquardt:
                 outcome = "stalled"
                 message = (f"stalled: no step lowers the loss, but a Gauss–Newton step would lower χ² by "
                            f"{predicted:.3g} (a local minimum or a rough loss)")
+                if futile:
+                    message += "; steps damped further would lower the cost by less than ftol·cost"
                 break
             decrease = float(cost - cost_new)
             x = x + step

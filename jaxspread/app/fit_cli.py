@@ -600,10 +600,11 @@ def add_demo(subparsers):
                               description="Sigmoid analysis and a discrete-model fit of the bundled "
                               "synthetic RICM data: s0, t0 and sigma_prot_max free, a global search of "
                               f"{DEMO['starts']} starts with the best {DEMO['polish']} polished, at "
-                              f"{DEMO['n_free']} + {max(DEMO['n_free'] // 2, 4)} elements, then the 95 % profile "
-                              "intervals (--no-intervals skips them); writes summary.png, fit.json, fit.png, "
-                              "waterfall.png, profiles.png (or .pdf, .svg: --format) and run.log. It takes tens "
-                              "of minutes on a small CPU, most of it the profiles (docs/performance.md).")
+                              f"{DEMO['n_free']} + {max(DEMO['n_free'] // 2, 4)} elements, then the 95 % intervals "
+                              "(profiles, or on a loss too rough for them the Gauss–Newton ones of its trend; "
+                              "--no-intervals skips them); writes summary.png, fit.json, fit.png, waterfall.png, "
+                              "profiles.png where it profiled (or .pdf, .svg: --format) and run.log. It takes "
+                              "about a quarter of an hour on a 2-core CPU (docs/performance.md).")
     p.add_argument("--out", default="jaxspread_demo_out", metavar="DIR",
                    help="output directory (default: %(default)s)")
     p.add_argument("--model", default="discrete", help=argparse.SUPPRESS)

@@ -150,10 +150,11 @@ def test_fit_json_keys_and_resume(tmp_path, synthetic):
     for key in ("values", "intervals", "std_errors", "covariance", "loss", "iterations", "converged", "outcome",
                 "optima", "starts"):
         assert key in first
-    assert first["iterations"] == 1 and (out / "fit.png").stat().st_size > 0
+    # --max-iter bounds the polish; `iterations` also counts the reweighting rounds' iterations.
+    assert first["optima"][0]["iterations"] == 1 and (out / "fit.png").stat().st_size > 0
     assert (out / "waterfall.png").stat().st_size > 0 and len(first["starts"]) == 3
     main(common + ["--max-iter", "2", "--resume"])
     resumed = json.loads((out / "fit.json").read_text())
-    assert resumed["iterations"] == 2
+    assert resumed["optima"][0]["iterations"] == 2
     assert resumed["loss_history"][:2] == first["loss_history"][:2]
     assert resumed["loss"] <= first["loss"]

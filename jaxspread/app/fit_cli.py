@@ -46,7 +46,7 @@ from jaxspread.app.cli import (EXIT_FAILED, EXIT_INTERRUPTED, add_model_options,
                                add_set_option, elements, error, model_from_args, number)
 from jaxspread.app.console import LOG_FILE
 from jaxspread.app.fit_output import posterior_files, save_fit, save_posterior
-from jaxspread.app.fit_plots import interval_text
+from jaxspread.app.fit_plots import interval_text, trend_intervals
 
 from ..inference.data import DataError, load_curves
 
@@ -281,7 +281,7 @@ def format_result(result, truth=None):
     Gauss–Newton standard error (`!` where it disagrees with the profile by more than 2×)."""
     has = bool(result.intervals)
     ends = {e for pair in result.interval_ends.values() for e in pair}
-    kind = "Gauss–Newton" if ends == {"rough"} else "profile"
+    kind = "Gauss–Newton" if trend_intervals(result) else "profile"
     head = f"{'parameter':>18} {'value':>11}" + (f" {f'95 % interval ({kind})':>26}" if has else "")
     lines = [head + f" {'std error':>11}" + (f" {'true':>10}" if truth else "")]
     for n in result.names:

@@ -19,11 +19,17 @@ import numpy as np
 from jaxspread.app import plotting
 
 __all__ = ["axis_label", "fit_title", "fitted_curves", "interval_text", "plot_fit", "plot_population",
-           "plot_posterior", "plot_profiles", "plot_summary", "plot_waterfall", "unit_of"]
+           "plot_posterior", "plot_profiles", "plot_summary", "plot_waterfall", "trend_intervals", "unit_of"]
 
 
 # How a table or title marks an interval end that is not closed (`jaxspread.inference.intervals.END_REASONS`).
 END_MARKS = {"closed": "", "bound": "", "points": "(p)", "failed": "(f)", "unconverged": "(u)", "rough": "(g)"}
+
+
+def trend_intervals(result):
+    """Whether every interval of `result` is the Gauss–Newton one of a loss too rough for a
+    profile (every end "rough": `jaxspread.inference.intervals.Profiles.max_roughness`)."""
+    return {e for pair in result.interval_ends.values() for e in pair} == {"rough"}
 
 
 def interval_text(lo, hi, opened, ends=None):
@@ -66,8 +72,8 @@ def fit_title(problem, result):
             text += " (no profile interval)"
         parts.append(text)
     lines = [", ".join(parts[k:k + 2]) for k in range(0, len(parts), 2)]
-    rough = {e for pair in result.interval_ends.values() for e in pair} == {"rough"}
-    kind = "Gauss–Newton intervals of the loss's trend (g: too rough for a profile)" if rough else "profile intervals"
+    kind = ("Gauss–Newton intervals of the loss's trend (g: too rough for a profile)" if trend_intervals(result)
+            else "profile intervals")
     head = f"{problem.model.name}" + (f": 95 % {kind}" if result.intervals else "")
     if result.outcome != "converged":
         head = f"NOT CONVERGED ({result.outcome}): {result.message}\n{head}"

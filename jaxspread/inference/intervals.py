@@ -484,7 +484,6 @@ class Profiles:
                                    combinations=combos, profiles=profiles, std_error_flags=tuple(flags),
                                    message=message, checks=checks, lower_point=lower)
 
-
     def roughness_scale(self, result):
         """The loss's worst roughness at the optimum over s² (Δχ² units), or None where no
         profile can be replaced: no roughness measured, no covariance, or `max_roughness` None."""

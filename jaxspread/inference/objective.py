@@ -159,6 +159,7 @@ class Objective:
             self._memory.move_to_end(key)
         self.status, self.steps = hit[1], hit[2]
         return hit[0]
+
     def residuals_many(self, X):
         """Residuals of several unknown vectors (k, n) at once: one batched simulation per `batch`."""
         X = jnp.atleast_2d(jnp.asarray(X, float))

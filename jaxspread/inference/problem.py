@@ -143,10 +143,6 @@ class FiniteDifferences(eqx.Module):
         offsets = jnp.concatenate([jnp.zeros((1, p)), step * jnp.eye(p)])
         return u[None] + offsets.reshape((p + 1,) + (1,) * (u.ndim - 1) + (p,))
 
-    def differences(self, a_rows, step):
-        """∂A/∂u from the rows' grids: shape (n_series, n_grid, p)."""
-        return jnp.moveaxis((a_rows[1:] - a_rows[0][None]) / step, 0, -1)
-
 
 class ForwardMode(eqx.Module):
     """Pathwise sensitivities by forward-mode AD (`jax.jacfwd`, one tangent per parameter)."""

@@ -9,7 +9,7 @@ import jaxspread.inference.problem as problem_module
 from jaxspread.app.fit_plots import plot_population
 from jaxspread.inference import FitProblem, MultiStart, RandomEffects, fit, fit_population
 from jaxspread.inference.example import ClosedForm, closed_form_population
-from jaxspread.inference.population import Laplace
+from jaxspread.inference.population import Laplace, PopulationObjective
 
 
 def test_laplace_objective_is_the_exact_marginal_likelihood_of_a_linear_mixed_model():
@@ -66,6 +66,43 @@ def test_population_median_spread_and_cells_are_recovered(monkeypatch, tmp_path)
     assert result.to_json()["spreads"]["s0"] == result.spreads["s0"]
     plot_population(problem, result, tmp_path / "population.png")
     assert (tmp_path / "population.png").stat().st_size > 10_000
+
+
+def test_a_population_jacobian_runs_the_perturbed_sets_and_its_base_once(monkeypatch):
+    """A central difference runs 2 batches of the p perturbed sets (every cell's set perturbed
+    alike) and the base point once (single-set program; the second step finds it remembered);
+    its columns match the difference of runs made here without the objective's batching."""
+    monkeypatch.setattr(problem_module, "make_simulator", lambda model, config, **options: ClosedForm)
+    curves, _ = closed_form_population(seed=0)
+    problem = FitProblem(curves, "protrusive", ("s0", "sigma_prot_max"),
+                         start=problem_module.Params(s0=0.6, sigma_prot_max=3000.0), dt=1.0)
+    n, p = problem.n_curves, problem.n_free
+    objective = PopulationObjective(problem, RandomEffects(("s0",)), np.zeros(n), 2000, 0.3)
+    runs = []
+    program = objective.program
+
+    def counted(name, build, grow=True, reverse=False):
+        call = program(name, build, grow, reverse)
+        return lambda *args: (runs.append(np.shape(args[0])), call(*args))[1]
+
+    objective.program = counted
+    u = np.array([np.log(0.6), np.log(3000.0)])
+    eta = np.linspace(-0.2, 0.2, n)[:, None]
+    z = objective.pack(u, eta, np.full(n, 5.0))
+    r, J = objective.residuals_and_jacobian(z)
+    assert runs == [(1, n, p), (p, n, p), (p, n, p)], runs
+    h = problem.jacobian.step
+    cells = np.asarray(objective.cell_rows(z))
+    for k in range(p):
+        e = np.zeros(p)
+        e[k] = h
+        plus, minus = (np.asarray(objective.areas((cells + s * e)[None])[0]) for s in (1.0, -1.0))
+        d = (plus - minus) / (2 * h)
+        _, chained = objective._pnls_chain(z, objective.areas(cells[None])[0],
+                                           np.stack([d if j == k else 0 * d for j in range(p)]),
+                                           objective.omega, objective.sigma)
+        column = np.asarray(chained)[:, k]
+        assert np.allclose(J[:, k], column, rtol=1e-9, atol=1e-12 * np.max(np.abs(column)))
 
 
 def test_random_effects_must_be_free_parameters(tmp_path, capsys):

@@ -10,8 +10,9 @@ Method (Lindstrom & Bates 1990, the standard of nonlinear mixed-effects software
 1. penalised nonlinear least squares (PNLS) at fixed ω: minimise ‖r(β, η)‖² + Σ_c ‖η_c/ω‖² over
    the population parameters, the η_c and the onsets (β), by Levenberg–Marquardt with the problem's
    finite-difference Jacobian. Curve c depends on η_c alone, so one perturbation of every cell at
-   once gives all the per-cell columns: p + 1 batches of n_cells runs per Jacobian, as for p
-   shared parameters;
+   once gives all the per-cell columns: p sets of n_cells runs per difference step, as for p
+   shared parameters (`FiniteDifferences.grid_jacobian`: the base point is the solver's last
+   trial, run alone);
 2. the ω step: maximise the Laplace approximation of the marginal likelihood, linearised at the
    PNLS optimum (exact for a model linear in β and η),
        −2 ln L(ω) = min_δ [‖r + J δ‖² + Σ_c ‖(η_c + δ_c)/ω‖²] + Σ_c ln det(I + Ω J_cᵀJ_c),
@@ -97,7 +98,7 @@ class PopulationObjective(Objective):
         q = self.q = len(self.columns)
         self.omega = np.asarray(omega, float) * np.ones(q)
         self.max_step = np.concatenate([np.full(p + n * q, 0.3), np.full(n, 10.0)])
-        self.batch = p + 1
+        self.batch = p  # the perturbed sets of one difference step (`FiniteDifferences.grid_jacobian`)
         S = len(problem.series) * n  # simulated rows: observable-major, then curve
         self.cell_of_row = np.tile(np.arange(n), len(problem.series))[:S]
         t_grid = self.t_grid
@@ -150,10 +151,8 @@ class PopulationObjective(Objective):
 
     def jacobian_at(self, z, step):
         z = jnp.asarray(z, float)
-        fd = self.problem.jacobian
-        a_rows = self.areas(fd.rows(self.cell_rows(z), jnp.asarray(step, float)))
-        d = (a_rows[1:] - a_rows[0][None]) / step
-        return self._pnls_chain(z, a_rows[0], d, jnp.asarray(self.omega), self.sigma)
+        a, da = self.problem.jacobian.grid_jacobian(self, self.cell_rows(z), jnp.asarray(step, float))
+        return self._pnls_chain(z, a, jnp.moveaxis(da, -1, 0), jnp.asarray(self.omega), self.sigma)
 
     def laplace(self, z, r, J):
         """The linearised Laplace objective at z (`Laplace`)."""

@@ -130,18 +130,15 @@ class FiniteDifferences(eqx.Module):
         It enters where a run failed on one side (that entry is then the other side's one-sided
         difference) and in a forward difference (`central=False`): those compare runs of two
         programs, which differ by rounding that the time loop amplifies to ~1e-4 of the area,
-        ~0.1 % of a derivative over a 10 % step."""
-        base = objective.areas(u[None])[0]
-        a_rows = objective.areas(u[None] + step * jnp.eye(u.shape[-1]))
-        return base, jnp.moveaxis((a_rows - base[None]) / step, 0, -1)
+        ~0.1 % of a derivative over a 10 % step.
 
-    def rows(self, u, step):
-        """The parameter sets of a difference with its base in the same batch: u and u + step·e_k
-        (fit units), shape (p + 1, …, p); `u` may hold several sets (…, p), each perturbed alike
-        (the random-effects objective's cells)."""
+        `u` may hold several sets (…, p), each perturbed alike (the random-effects objective's
+        cells, one set per curve): still p runs of that shape."""
         p = u.shape[-1]
-        offsets = jnp.concatenate([jnp.zeros((1, p)), step * jnp.eye(p)])
-        return u[None] + offsets.reshape((p + 1,) + (1,) * (u.ndim - 1) + (p,))
+        base = objective.areas(u[None])[0]
+        offsets = step * jnp.eye(p).reshape((p,) + (1,) * (u.ndim - 1) + (p,))
+        a_rows = objective.areas(u[None] + offsets)
+        return base, jnp.moveaxis((a_rows - base[None]) / step, 0, -1)
 
 
 class ForwardMode(eqx.Module):

@@ -433,3 +433,33 @@ def test_a_central_jacobian_runs_its_perturbed_sets_only_and_the_covariance_reus
     n_runs = len(runs)
     r, J = objective.covariance_jacobian(x)
     assert len(runs) == n_runs and np.array_equal(J, info["jacobian"]) and np.array_equal(r, info["residuals"])
+
+
+def test_a_coarse_screen_runs_at_its_resolution_and_the_polish_at_the_fit_s(monkeypatch):
+    """`MultiStart.screen_n_free`: the screen's simulators are built at that many elements (the
+    disk at half, at least 4), every later one at the problem's own `Config`; the fit's compile
+    and run seconds count both objectives' programs. Bad values are refused."""
+    import jaxspread.inference.problem as problem_module
+    from jaxspread import Config
+    from jaxspread.inference import MultiStart, fit
+    from jaxspread.inference.example import ClosedForm, closed_form_area
+
+    built = []
+
+    def simulator(model, config, **options):
+        built.append((config.n_free, config.n_disk))
+        return ClosedForm
+
+    monkeypatch.setattr(problem_module, "make_simulator", simulator)
+    t = np.arange(0.0, 80.0, 2.0)
+    data = CurveSet(tuple(Curve(f"c{int(rho)}", rho, t + 5.0, np.asarray(closed_form_area(0.7, 3200.0, rho, t)))
+                          for rho in (300.0, 3000.0)))
+    problem = FitProblem(data, "protrusive", ("s0", "sigma_prot_max"), start=Params(s0=0.8, sigma_prot_max=3500.0),
+                         config=Config(n_free=16, n_disk=8))
+    result = fit(problem, search=MultiStart(starts=4, polish=1, screen_n_free=9), intervals=None, progress=False)
+    assert built[0] == (9, 4) and len(built) > 1 and set(built[1:]) == {(16, 8)}, built
+    assert result.values["s0"] == pytest.approx(0.7, rel=1e-3)
+    assert result.compile_seconds > 0 and result.run_seconds > 0
+    for bad in (3, 129, 8.5):
+        with pytest.raises(ValueError, match="screen_n_free"):
+            MultiStart(screen_n_free=bad)

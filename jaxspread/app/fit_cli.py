@@ -53,7 +53,8 @@ from ..inference.data import DataError, load_curves
 STATE_FILE = "fit_state.json"
 # The options a resumed fit must share with the run that wrote the state.
 RESUME_OPTIONS = ("data", "model", "adhesion", "lower_reference", "eq11", "free", "set", "bounds", "prior", "shifts",
-                  "n_free", "bond_width", "solver", "starts", "polish", "seed", "sigma_abs", "sigma_rel")
+                  "n_free", "bond_width", "solver", "starts", "polish", "screen_n_free", "seed", "sigma_abs",
+                  "sigma_rel")
 EXIT_STALLED = 3
 EXIT_CHECKS = 4  # converged, but a check of the result failed (`FitResult.checks`, `PosteriorResult.checks`)
 DEMO = {"n_free": 12, "starts": 8, "polish": 2}  # the demo's defaults (see add_demo)
@@ -194,7 +195,8 @@ def run_fit(args, problem, state, out):
     from ..inference.solvers import LevenbergMarquardt, OptaxSolver
 
     solver = LevenbergMarquardt(max_iter=args.max_iter) if args.solver == "lm" else OptaxSolver(max_iter=args.max_iter)
-    search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts), seed=args.seed)
+    search = MultiStart(starts=args.starts, polish=min(args.polish, args.starts), seed=args.seed,
+                        screen_n_free=args.screen_n_free)
     state_path = out / STATE_FILE
     if state is not None:
         done = len(state.get("polished", []))
@@ -523,6 +525,10 @@ def _add_common(p, n_free=None):
                    "bounds; 1: a local fit from the start; default %(default)s)")
     p.add_argument("--polish", type=number(1, 64, integer=True), default=3, metavar="K",
                    help="best starts refined by the local solver (default %(default)s)")
+    p.add_argument("--screen-n-free", type=elements, default=None, metavar="N",
+                   help="screen the starts at N free-surface elements (coarser than --n-free: about half "
+                   "the cost of a run, one more compile), polish at --n-free; pays with many starts or a warm "
+                   "cache (default: screen at --n-free)")
     p.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0, metavar="N",
                    help="seed of every random draw: the global search's scrambled Sobol' design and, with "
                    "--posterior, the NUTS chains (default %(default)s; recorded in fit.json)")

@@ -2,7 +2,8 @@
 
 Steps:
 1. global search (`jaxspread.inference.search.MultiStart`): starts over a box in log space, each simulated
-   (in batches) and given its best onsets; the step budget is `Config.budget` of the grid's end,
+   (in batches; at a coarser resolution with `MultiStart.screen_n_free`) and given its best
+   onsets; the step budget is `Config.budget` of the grid's end,
    doubled (and recompiled) whenever a run exhausts it (under `vmap` every member pays every step);
 2. the best few starts polished by a local solver strategy (`LevenbergMarquardt` by default,
    `OptaxSolver`); a stall is reported as such, never as convergence. The search and the
@@ -287,6 +288,8 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     state = dict(state or {})
     say = print if progress else (lambda *a, **k: None)
     objective = prepare(problem, state.get("max_steps", max_steps), scale=search.budget_scale)
+    coarse = search.screen_problem(problem)
+    screener = objective if coarse is problem else prepare(coarse, scale=search.budget_scale)
     if "screening" in state:
         screening = Screening(np.asarray(state["screening"]["x"], float),
                               np.asarray([_from_json_float(v) for v in state["screening"]["loss"]]),
@@ -294,8 +297,10 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
     else:
         say(f"global search: {search.starts} starts for {', '.join(problem.free)} and {problem.n_curves} "
             f"onsets, {problem.n_data} points at {len(problem.densities)} densities "
-            f"(scan of {objective.max_steps} steps)", flush=True)
-        screening = search.screen(objective, search.design(problem), data_half_rise(problem), progress)
+            f"(scan of {screener.max_steps} steps"
+            + ("" if coarse is problem else f", screened at {coarse.config.n_free} + {coarse.config.n_disk} elements")
+            + ")", flush=True)
+        screening = search.screen(screener, search.design(problem), data_half_rise(problem), progress)
     picks = _distinct_best(screening, search.polish)
     if not picks:
         raise RuntimeError("every start of the global search failed to simulate (or needed more than "
@@ -372,12 +377,14 @@ def fit(problem: FitProblem, solver=LevenbergMarquardt(), search=MultiStart(), i
                 "message": info["message"] + f" (restart {restart + 1} from a lower profile point)"}
         x = np.asarray(x)
     checks = dict(result.checks)
+    used = (objective,) if screener is objective else (objective, screener)
     if problem.reweighted and reweighting.rounds and not weights["change_se"] <= REWEIGHT_SETTLED:
         checks["reweighting"] = (f"the weights did not settle: σ at the fitted model moves the optimum by "
                                  f"{weights['change_se']:.3g} standard errors after {weights['rounds']} "
                                  "reweighting rounds")
     return dataclasses.replace(result, wall_time=float(time.perf_counter() - t0), restarts=restart,
-                               compile_seconds=objective.compile_seconds, run_seconds=objective.run_seconds,
+                               compile_seconds=sum(o.compile_seconds for o in used),
+                               run_seconds=sum(o.run_seconds for o in used),
                                reweighting=weights, checks=checks)
 
 

@@ -81,6 +81,12 @@ class MultiStart:
     - `budget_scale`: the fit's step budget, in units of the default (`Config.budget`): under
       `vmap` every run pays all of it, and a start whose runs need more counts as failed
       (the budget is not grown for a few fast-spreading starts; the local fits grow it).
+    - `screen_n_free`: free-surface elements of the screen's runs (the contact disk gets half,
+      at least 4), or None (default): the fit's own `Config`. A coarser screen ranks the starts
+      at about half the cost of a run, and the starts it picks are polished at the fit's
+      resolution; it compiles a program of its own, so it pays where the screen's runs outweigh
+      one compile (many starts, or a warm compilation cache). Check that the ranking survives
+      before relying on it (`benchmarks/screen_resolution.py`).
     """
 
     starts: int = 16
@@ -89,12 +95,23 @@ class MultiStart:
     seed: int = 0
     onset_window: float = 30.0
     budget_scale: float = 1.5
+    screen_n_free: int | None = None
 
     def __post_init__(self):
         if self.starts < 1 or self.polish < 1:
             raise ValueError(f"MultiStart needs starts >= 1 and polish >= 1, got {self.starts}, {self.polish}")
         if not self.spread > 1:
             raise ValueError(f"MultiStart.spread must be > 1, got {self.spread}")
+        if self.screen_n_free is not None and not (isinstance(self.screen_n_free, (int, np.integer))
+                                                   and 4 <= self.screen_n_free <= 128):
+            raise ValueError(f"MultiStart.screen_n_free must be an integer in 4 … 128 or None, got {self.screen_n_free!r}")
+
+    def screen_problem(self, problem):
+        """The problem the screen simulates: `problem`, or at `screen_n_free` elements."""
+        if self.screen_n_free is None:
+            return problem
+        k = int(self.screen_n_free)
+        return dataclasses.replace(problem, config=dataclasses.replace(problem.config, n_free=k, n_disk=max(k // 2, 4)))
 
     def design(self, problem):
         """The starts in fit units, shape (starts, n_free): the problem's start, then Sobol' points."""

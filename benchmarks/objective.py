@@ -3,12 +3,13 @@
 On the bundled example (discrete model, 4 densities, the save grid of the fit), at the demo's
 resolution (12 + 6 elements) unless `--n-free` is given: the compile time and the median wall
 time of the single-set program (a solver's trial step: one run per density) and of the batch
-program (the finite-difference Jacobian's p + 1 sets, also the global search's chunks), with the
+program (the p perturbed sets of a finite-difference Jacobian's step, also the global search's
+chunks), with the
 steps the runs took and the scan length a `lax.scan` would have paid. Prints a table and the
 load average; `--json PATH` also writes it.
 
 With `--jacobian`, also the Levenberg–Marquardt Jacobian of the curves at the start by each
-strategy of `jaxspread.inference.problem`: `FiniteDifferences` (the batch program: p + 1 sets) and
+strategy of `jaxspread.inference.problem`: `FiniteDifferences` (the batch program: p sets per step) and
 `ForwardMode` (`jax.jacfwd` through the while loop: its own program), with the largest relative
 difference of their parameter columns (a 3 % secant against the pathwise derivative).
 

@@ -204,6 +204,16 @@ def test_an_end_that_rests_on_an_unconverged_refit_is_not_established():
     assert exit_status(out) == 4
 
 
+def test_a_parameter_left_out_of_the_profiles_is_tabled_without_an_interval():
+    problem = _problem()
+    linear = Linear(problem)
+    out = Profiles(names=("s0",), combinations=False).attach(problem, linear.result(problem), linear, BOX)
+    assert set(out.intervals) == {"s0"}
+    rows = format_result(out).splitlines()
+    row = next(r for r in rows if r.split()[0] == "sigma_prot_max")
+    assert "not computed" in row and "[" in next(r for r in rows if r.split()[0] == "s0")
+
+
 # --- 2. why an end is open ----------------------------------------------------------------------
 
 def test_open_ends_say_why_they_are_open():

@@ -288,8 +288,10 @@ def format_result(result, truth=None):
     lines = [head + f" {'std error':>11}" + (f" {'true':>10}" if truth else "")]
     for n in result.names:
         row = f"{n:>18} {result.values[n]:11.5g}"
-        if has:
-            row += f" {interval_text(*result.intervals[n], result.intervals_open[n], result.interval_ends.get(n)):>26}"
+        if has:  # a parameter left out of the profiles (`Profiles.names`) has none
+            text = (interval_text(*result.intervals[n], result.intervals_open[n], result.interval_ends.get(n))
+                    if n in result.intervals else "not computed")
+            row += f" {text:>26}"
         flag = "!" if n in result.std_error_flags else " "
         row += f" {_se_text(result.std_errors[n])}{flag}"
         if truth:

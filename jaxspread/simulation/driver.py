@@ -143,10 +143,12 @@ def _place(params, t_save, n, devices):
     """Params and save times on the devices: a batch padded to a multiple of them and split.
 
     Every field becomes an array, so that the compiled pieces trace parameter values instead of
-    recompiling for each (`eqx.filter_jit` holds Python floats static).
+    recompiling for each (`eqx.filter_jit` holds Python floats static). The class is kept, so a
+    subclass of `Params` with fields of its own (benchmarks/reference_audit.py) keeps them.
     """
+    cls, fields = type(params), [f.name for f in dataclasses.fields(params)]
     if n is None:
-        return Params(**{name: jnp.asarray(getattr(params, name), float) for name in names()}), jnp.asarray(t_save), 0
+        return cls(**{name: jnp.asarray(getattr(params, name), float) for name in fields}), jnp.asarray(t_save), 0
     mesh = batch_mesh(devices)
     padded = padded_size(n, mesh)
     shard = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
@@ -158,7 +160,7 @@ def _place(params, t_save, n, devices):
         # Padding repeats the last member: valid parameters, so no failures appear in it.
         return _global(np.concatenate([a, np.repeat(a[-1:], padded - n)]), shard)
 
-    placed = Params(**{name: leaf(getattr(params, name)) for name in names()})
+    placed = cls(**{name: leaf(getattr(params, name)) for name in fields})
     return placed, _global(t_save, NamedSharding(mesh, PartitionSpec())), padded - n
 
 

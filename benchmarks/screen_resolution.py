@@ -20,20 +20,17 @@ import jax
 import numpy as np
 
 
-def screen(curves, n_free, search):
-    from jaxspread import Config, Params, get_model
-    from jaxspread.inference import FitProblem
+def screen(problem, search):
+    """The screen of `search` on `search.screen_problem(problem)`, as `fit` runs it."""
     from jaxspread.inference.fitter import _distinct_best, prepare
     from jaxspread.inference.search import data_half_rise
 
-    model = get_model("discrete")
-    problem = FitProblem(curves, model, ("s0", "t0", "sigma_prot_max"), start=Params(mu=model.viscosity),
-                         config=Config(n_free=n_free, n_disk=max(n_free // 2, 4)))
+    problem = search.screen_problem(problem)
     objective = prepare(problem, scale=search.budget_scale)
     t = time.perf_counter()
     result = search.screen(objective, search.design(problem), data_half_rise(problem), progress=False)
     wall = time.perf_counter() - t
-    return {"n_free": n_free, "loss": [float(v) for v in result.loss],
+    return {"n_free": problem.config.n_free, "loss": [float(v) for v in result.loss],
             "picks": [int(i) for i in _distinct_best(result, search.polish)],
             "compile_s": round(objective.compile_seconds, 1), "run_s": round(wall - objective.compile_seconds, 1)}
 
@@ -50,16 +47,20 @@ def main():
     jax.config.update("jax_enable_x64", True)
     from scipy.stats import spearmanr
 
-    from jaxspread.inference import CurveSet, MultiStart, load_curves
+    from jaxspread import Config, Params, get_model
+    from jaxspread.inference import CurveSet, FitProblem, MultiStart, load_curves
     from jaxspread.inference.example import example_data_path
 
     curves = load_curves(example_data_path())
     if args.quick:
         curves = CurveSet(tuple(c for c in curves if c.density == 100.0))
         args.starts, args.polish, args.n_free, args.coarse = 4, 1, 8, 6
-    search = MultiStart(starts=args.starts, polish=args.polish)
+    model = get_model("discrete")
+    problem = FitProblem(curves, model, ("s0", "t0", "sigma_prot_max"), start=Params(mu=model.viscosity),
+                         config=Config(n_free=args.n_free, n_disk=max(args.n_free // 2, 4)))
     load = os.getloadavg()[0]
-    fine, coarse = (screen(curves, n, search) for n in (args.n_free, args.coarse))
+    fine, coarse = (screen(problem, MultiStart(starts=args.starts, polish=args.polish, screen_n_free=n))
+                    for n in (None, args.coarse))
     a, b = np.asarray(fine["loss"]), np.asarray(coarse["loss"])
     both = np.isfinite(a) & np.isfinite(b)
     rho = float(spearmanr(a[both], b[both]).correlation) if both.sum() > 2 else float("nan")
